@@ -198,6 +198,16 @@ def test_evaluate_records_its_command_line(tmp_path, small_map):
     assert main(argv) == 0
     assert json.loads((out / "run.json").read_text())["command"] == command_line(parsed(argv))
     assert os.path.isfile(out / "episodes.csv")
+    # A second command into the same folder (another policy) keeps the first one's record.
+    argv2 = [*argv[:2], "greedy-info", *argv[3:]]
+    assert main(argv2) == 0
+    run = json.loads((out / "run.json").read_text())
+    assert run["command"] == command_line(parsed(argv2))
+    assert [r["command"] for r in run["runs"]] == [
+        command_line(parsed(argv)),
+        command_line(parsed(argv2)),
+    ]
+    assert run["ran_now"] == run["runs"][0]["ran_now"] == 3  # three start poses each
 
 
 def test_study_commands_are_regenerated_from_the_run_folders(tmp_path):

@@ -177,12 +177,12 @@ def test_config_names_the_regime_and_picks_the_sensor():
     lidar, depth = make_config(), make_config(sensor="depth")
     assert lidar.range_sensor is YDLIDAR_X2L and lidar.sensor_offset_m == 0.0
     assert depth.range_sensor is ORBBEC_DABAI and depth.sensor_offset_m == 0.1
-    assert not lidar.local_config.robust_turns and not lidar.looks_around
-    assert depth.local_config.robust_turns and depth.looks_around
+    assert lidar.local.robust_turns and not lidar.looks_around
+    assert depth.local.robust_turns and depth.looks_around
     off = make_config(
         sensor="depth", look_around=False, local=LocalPolicyConfig(robust_turns=False)
     )
-    assert not off.looks_around and not off.local_config.robust_turns
+    assert not off.looks_around and not off.local.robust_turns
     with pytest.raises(ValueError, match="ExplorationConfig.sensor must be one of lidar, depth"):
         make_config(sensor="sonar")
 
@@ -366,3 +366,50 @@ def test_a_wedged_robot_drives_clear_instead_of_turning_on_the_spot():
     assert v > 0 and safety.ok(v, w)
     end = safety.clearance(arc_poses(pose, v, w, 0.25, 1))[0]
     assert end > safety.clearance(np.array([pose]))[0]  # it gains clearance
+
+
+def test_a_wedged_robot_turns_one_way_until_it_can_drive_clear():
+    # Below a wall's right end, 0.2 m from its face (inside the 0.215 m inflation band, where no
+    # forward command may come closer), facing the wall a little to the right of straight up.
+    # Turning right reaches a heading along the face sooner than turning left: the escape turns
+    # right at w_max on every call until a forward command is safe, then drives it.
+    occ = _wall_above()
+    lp = _policy(True)
+    x, y, th = 1.9, 1.05, 1.3
+    signs = []
+    for _ in range(30):
+        safety = _Safety(lp, (x, y, th), occ)
+        assert not any(safety.ok(v, w) for v, w in lp._forward_lattice()) or signs
+        v, w = lp._escape((x, y, th), safety, (0.0, 0.0))
+        if v > 0.0:
+            assert safety.ok(v, w)
+            break
+        assert abs(w) == LIMO.w_max
+        signs.append(math.copysign(1.0, w))
+        th += w * lp.dt
+    else:
+        pytest.fail("the escape never found a safe forward command")
+    assert signs and set(signs) == {-1.0}
+
+
+@pytest.mark.parametrize(
+    "sensor, policy, category, plan_seed, episode",
+    [("depth", "frontier-cost", "middle", 306, 1), ("lidar", "random", "large", 306, 1)],
+)
+def test_episodes_once_wedged_at_a_wall_end_now_explore(
+    sensor, policy, category, plan_seed, episode
+):
+    # Before the escape turned one way, each of these robots swung between two headings at a
+    # wall end until every frontier was blacklisted from there (coverage 0.58 and 0.17).
+    from cso_tutorial.evaluation.runner import Task, run_task
+
+    task = Task(
+        policy=policy,
+        scene=f"{category}-{plan_seed}",
+        category=category,
+        seed=episode,
+        plan_category=category,
+        plan_seed=plan_seed,
+        sensor=sensor,
+    )
+    assert run_task(task).row["final_coverage"] >= 0.95

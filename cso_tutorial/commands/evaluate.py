@@ -48,6 +48,23 @@ def write_gifs(tasks, out: Path, policies) -> list[Path]:
     return paths
 
 
+def previous_runs(out: Path) -> list[dict]:
+    """The runs recorded in ``out/run.json`` before this one (each a dict with its command),
+    oldest first: a folder filled by several commands (another policy added later, say) keeps
+    every command that wrote to it. Empty when there is no readable ``run.json``."""
+    path = out / "run.json"
+    try:
+        old = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return []
+    if not isinstance(old, dict):
+        return []
+    runs = old.get("runs")
+    if isinstance(runs, list):
+        return [r for r in runs if isinstance(r, dict)]
+    return [{k: v for k, v in old.items() if k != "runs"}] if "command" in old else []
+
+
 def check_counts(args: argparse.Namespace) -> None:
     """``--episodes`` and ``--workers`` must be >= 1, ``--max-steps`` too when given.
 
@@ -110,6 +127,7 @@ def evaluate(args: argparse.Namespace) -> int:
         "wall_s_this_run": round(wall, 1),
         "workers": args.workers,
     }
+    meta["runs"] = previous_runs(out) + [dict(meta)]
     atomic_write_text(out / "run.json", json.dumps(meta, indent=2) + "\n")
     print(f"{ran} episodes run ({len(tasks) - ran} already done) in {wall:.0f} s")
     print((out / "by_category.md").read_text())

@@ -11,13 +11,13 @@ robot (a 360-degree YDLIDAR X2L, 8 m; the default, and exactly the behaviour bef
 regime existed), and ``"depth"``, the paper's simulated experiments and the comparison regime
 (Active Neural SLAM and NeuralCoMapping map from egocentric depth: here the LIMO's ORBBEC Dabai
 as a 67.9-degree, 0.3 to 3.0 m fan 0.1 m ahead of the centre). With the narrow view the goal
-choice matters, and three behaviours are on in the depth regime only (each can be set by hand):
+choice matters, and two behaviours are on in the depth regime only (each can be set by hand):
 a look-around at a reached goal whose frontier is still unknown
-(:meth:`~ExplorationEnv._look_around`), a spin in place when no frontier is valid
-(:meth:`~ExplorationEnv._spin_for_frontiers`, e.g. a start facing a wall closer than 0.3 m), and
-the local policy's ``robust_turns`` (a robot wedged near a wall seen late turns the long way
-round or drives clear instead of swinging back and forth on the spot). Budgets:
-:data:`STEP_BUDGETS`.
+(:meth:`~ExplorationEnv._look_around`), and a spin in place when no frontier is valid
+(:meth:`~ExplorationEnv._spin_for_frontiers`, e.g. a start facing a wall closer than 0.3 m).
+In both regimes the local policy's ``robust_turns`` are on (a robot wedged at a wall end turns
+the long way round, or one way until it can drive clear, instead of swinging back and forth on
+the spot). Budgets: :data:`STEP_BUDGETS`.
 
 One global step (:meth:`ExplorationEnv.step`) runs these named steps, in order:
 
@@ -165,8 +165,7 @@ class ExplorationConfig:
             the unknown cells next to it before giving the goal up (a forward camera arrives
             looking along its path, often past the unknown; a 360-degree lidar has seen all
             there is to see). None: on in the depth regime, off in the lidar regime.
-        local: Local-policy tunables (``robust_turns`` None: chosen by regime, see
-            :attr:`local_config`).
+        local: Local-policy tunables.
     """
 
     robot: RobotSpec = LIMO
@@ -225,14 +224,6 @@ class ExplorationConfig:
                 f"ExplorationConfig.dt = {self.dt} s lets the robot move "
                 f"{self.robot.v_max * self.dt:.3f} m per local step; the limit is 0.25 m"
             )
-
-    @property
-    def local_config(self) -> LocalPolicyConfig:
-        """The local policy's tunables: ``local``, its ``robust_turns`` None replaced by the
-        regime's choice (on in the depth regime, off in the lidar regime)."""
-        if self.local.robust_turns is None:
-            return replace(self.local, robust_turns=self.sensor == "depth")
-        return self.local
 
     @property
     def looks_around(self) -> bool:
@@ -448,7 +439,7 @@ class ExplorationEnv(gym.Env):
             self.plan = plan
         self.max_steps = step_budget(cfg, plan)
         self.grid = OccupancyGrid.for_plan(plan)
-        self.local = LocalPolicy(cfg.robot, cfg.dt, plan.resolution, plan.origin, cfg.local_config)
+        self.local = LocalPolicy(cfg.robot, cfg.dt, plan.resolution, plan.origin, cfg.local)
         self.inflation_m = self.local.inflation_m
         if "start" in options:
             start = _check_start(options["start"])

@@ -27,14 +27,15 @@ pure-pursuit commands (:meth:`~LocalPolicy._candidates`), keep the first safe on
 (:meth:`~LocalPolicy._first_safe`), and update the progress counter that decides between
 :attr:`Status.MOVING` and :attr:`Status.STUCK` (:meth:`~LocalPolicy._track_progress`).
 
-With ``LocalPolicyConfig.robust_turns`` (the exploration env's depth regime) turns in place keep
-their direction and a wedged robot drives clear first (:meth:`~LocalPolicy._wedged`,
+With ``LocalPolicyConfig.robust_turns`` (the default) turns in place keep their direction and
+a wedged robot drives clear first (:meth:`~LocalPolicy._wedged`,
 :meth:`~LocalPolicy._escape`). :meth:`LocalPolicy.look_command` turns in place towards a point,
 for a forward camera that must look before it can map.
 """
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 from enum import StrEnum
@@ -84,9 +85,10 @@ class LocalPolicyConfig:
         stuck_steps: This many consecutive steps without progress make the status ``"stuck"``.
         progress_m: The smallest drop of the goal distance that counts as progress, metres.
         max_cells: Passed to :func:`~cso_tutorial.planning.fmm.geodesic_distance` (coarsening).
-        robust_turns: Four rules for a robot wedged near a wall (a depth camera sees a wall
-            only from 0.3 m on and only ahead, so the robot ends up closer to walls than the
-            traversable map allows far more often than with a 360-degree lidar). (1) Keep turning
+        robust_turns: Four rules for a robot wedged near a wall (closer to it than the
+            traversable map allows: a depth camera sees a wall only from 0.3 m on and only
+            ahead, and with either sensor the robot grazes the inflation band at wall ends and
+            pillar corners). (1) Keep turning
             in place in the direction of the previous turn until the heading error is below
             ``turn_in_place_rad`` (the long way round if need be), instead of always taking the
             shorter direction: a robot whose shorter turn is blocked no longer swings back and
@@ -101,10 +103,11 @@ class LocalPolicyConfig:
             both ways (it reversed once and the turn is blocked again), or whose pure-pursuit
             arcs are blocked (at the edge of an obstacle's inflation band it may not come
             closer) while it turns without progress for half of ``stuck_steps``, drives the
-            safe forward command that gains the most clearance, then carries on. False or None
-            keeps the plain rules (None lets
-            :class:`~cso_tutorial.exploration.env.ExplorationEnv` choose by regime: off with the
-            lidar, on with the depth camera).
+            safe forward command that gains the most clearance, or, when no forward command is
+            safe, turns in place at ``w_max`` the same way until one is (at a wall end the
+            target pulls a robot back to the one heading from which it cannot drive; turning
+            towards it after each escape turn would swing between two headings forever).
+            False keeps the plain rules (the behaviour before these rules existed).
     """
 
     stg_radius_m: float = 0.5
@@ -114,7 +117,7 @@ class LocalPolicyConfig:
     stuck_steps: int = 6
     progress_m: float = 0.02
     max_cells: int | None = 40_000
-    robust_turns: bool | None = None
+    robust_turns: bool = True
 
     def __post_init__(self) -> None:
         for name in ("stg_radius_m", "goal_tolerance_m", "turn_in_place_rad", "progress_m"):
@@ -253,6 +256,7 @@ class LocalPolicy:
         self._best_d = np.inf
         self._best_err = np.inf
         self._turn_sign, self._turn_flips = 0.0, 0
+        self._escape_sign, self._escape_turns = 0.0, 0
 
     # ------------------------------------------------------------------------------ field
     def set_goal(self, goal_xy: tuple[float, float], traversable: np.ndarray) -> None:
@@ -260,6 +264,7 @@ class LocalPolicy:
         self.goal_xy = (float(goal_xy[0]), float(goal_xy[1]))
         self._no_progress, self._best_d, self._best_err = 0, np.inf, np.inf
         self._turn_sign, self._turn_flips = 0.0, 0
+        self._escape_sign, self._escape_turns = 0.0, 0
         self.replan(traversable)
 
     def replan(self, traversable: np.ndarray, reset_stuck: bool = False) -> None:
@@ -429,9 +434,12 @@ class LocalPolicy:
         err = float(wrap_angle(math.atan2(ty - y, tx - x) - th))
         turn_err = self._committed_error(err)
         candidates = self._candidates(x, y, tx, ty, turn_err)
-        v, w = self._first_safe(candidates, pose, safety, traversable)
-        if v == 0.0 and self._wedged(err, safety, candidates):
-            v, w = self._escape(pose, safety, (v, w))
+        if self._escape_sign != 0.0:
+            v, w = self._escape(pose, safety, (0.0, 0.0))
+        else:
+            v, w = self._first_safe(candidates, pose, safety, traversable)
+            if v == 0.0 and self._wedged(err, safety, candidates):
+                v, w = self._escape(pose, safety, (v, w))
         self._commit_turn(err, v, w)
         self._track_progress(d_robot, err, v, w)
         return LocalCommand(v, w, self._moving_or_stuck(v, w), (tx, ty), d_robot)
@@ -513,19 +521,61 @@ class LocalPolicy:
         return arcs_blocked and self._no_progress >= max(2, cfg.stuck_steps // 2)
 
     def _escape(self, pose, safety: _Safety, default: tuple[float, float]) -> tuple[float, float]:
-        """The safe forward command of the fallback lattice whose end pose has the most
-        clearance from the known obstacles (``default`` when no forward command is safe)."""
+        """The way out for a wedged robot (rule 4 of :class:`LocalPolicyConfig`).
+
+        The safe forward command of the fallback lattice whose end pose has the most clearance
+        from the known obstacles, if there is one. Else a turn in place at ``w_max``, the same
+        way until a forward command is safe (the direction :meth:`_escape_direction` finds the
+        shorter way to one; a robot that turned back towards its target after each escape turn
+        would swing between two headings forever); ``default`` when no turn is safe either or a
+        whole revolution found no way out.
+        """
         r = self.robot
-        best, best_c = default, -np.inf
-        for fv in (1.0, 0.5, 0.25):
-            for fw in (0.0, 0.5, -0.5, 1.0, -1.0):
-                v, w = max(r.v_min, fv * r.v_max), fw * r.w_max
-                if v <= 0.0 or not safety.ok(v, w):
-                    continue
-                c = float(safety.clearance(arc_poses(pose, v, w, self.dt, 1))[0])
-                if c > best_c:
-                    best, best_c = (v, w), c
-        return best
+        best, best_c = None, -np.inf
+        for v, w in self._forward_lattice():
+            if not safety.ok(v, w):
+                continue
+            c = float(safety.clearance(arc_poses(pose, v, w, self.dt, 1))[0])
+            if c > best_c:
+                best, best_c = (v, w), c
+        if best is not None:
+            self._escape_sign, self._escape_turns = 0.0, 0
+            return best
+        if self._escape_turns >= math.ceil(2.0 * math.pi / (r.w_max * self.dt)):
+            self._escape_sign, self._escape_turns = 0.0, 0
+            return default
+        if self._escape_sign == 0.0:
+            self._escape_sign = self._escape_direction(pose, safety)
+        for sign in (self._escape_sign, -self._escape_sign):
+            if safety.ok(0.0, sign * r.w_max):
+                self._escape_sign = sign
+                self._escape_turns += 1
+                return 0.0, sign * r.w_max
+        self._escape_sign, self._escape_turns = 0.0, 0
+        return default
+
+    def _forward_lattice(self) -> list[tuple[float, float]]:
+        """The forward commands of the fallback lattice, ``(v, w)`` with ``v > 0``."""
+        r = self.robot
+        cmds = [
+            (max(r.v_min, fv * r.v_max), fw * r.w_max)
+            for fv in (1.0, 0.5, 0.25)
+            for fw in (0.0, 0.5, -0.5, 1.0, -1.0)
+        ]
+        return [(v, w) for v, w in cmds if v > 0.0]
+
+    def _escape_direction(self, pose, safety: _Safety) -> float:
+        """+1 (counter-clockwise) or -1: the turn in place that reaches, in fewer steps of
+        ``w_max * dt``, a heading from which a forward command is safe (+1 when neither does
+        within half a revolution)."""
+        r = self.robot
+        x, y, th = pose
+        for k in range(1, math.ceil(math.pi / (r.w_max * self.dt)) + 1):
+            for sign in (1.0, -1.0):
+                turned = safety.turned(th + sign * k * r.w_max * self.dt)
+                if any(turned.ok(v, w) for v, w in self._forward_lattice()):
+                    return sign
+        return 1.0
 
     def look_command(
         self,
@@ -682,6 +732,21 @@ class _Safety:
         self.bare_turns = bool(policy.config.robust_turns)
         now = self.clearance(np.asarray(self.pose)[None])[0]
         self.floor = min(policy.inflation_m, now) - 1e-3
+
+    def turned(self, theta: float) -> _Safety:
+        """The same checks for the robot turned in place to heading ``theta`` (radians): the
+        same obstacles and clearance floor (the centre does not move), the margin dropped if
+        the footprint already is within it at that heading."""
+        other = copy.copy(self)
+        other.pose = (self.pose[0], self.pose[1], float(theta))
+        p = self.p
+        margin = p.config.safety_margin_m
+        if margin > 0 and footprint_hits(
+            np.asarray(other.pose)[None], self.occupied, p.resolution, p.origin, p.robot, margin
+        ):
+            margin = 0.0
+        other.margin = margin
+        return other
 
     def clearance(self, poses: np.ndarray) -> np.ndarray:
         """Distance from each pose's centre to the nearest occupied cell face (approx.), m."""
