@@ -188,3 +188,15 @@ def test_errors_are_clear():
     ):
         with pytest.raises(ValueError, match=field):
             OraclePolicy(**kwargs)
+
+
+def test_a_limited_candidate_set_keeps_greedy_infos_choice():
+    # Five valid frontiers; the most informative one (Greedy-Info's choice) is the farthest.
+    d = np.array([1.0, 1.5, 2.0, 2.5, 3.0, np.inf])
+    i = np.array([5.0, 1.0, 4.0, 2.0, 9.0, 0.0])
+    mask = np.array([1, 1, 1, 1, 1, 0], bool)
+    info = {"frontier_distance_m": d, "frontier_info": i}
+    rows = OraclePolicy(max_candidates=3)._candidates(mask, info)
+    assert rows.tolist() == [4, 0, 1]  # Greedy-Info's choice first, then the 2 nearest others
+    everything = OraclePolicy(max_candidates=None)._candidates(mask, info)
+    assert everything.tolist() == [4, 0, 2, 3, 1]  # Greedy-Info's order: entropy, then distance

@@ -4,14 +4,15 @@
 ground-truth floor plan, which no real policy can: it is a ceiling that shows how much the goal
 choice can matter, never a baseline to beat. At each decision it scores every valid frontier
 (the shared valid-distance-range mask, the action space Greedy-Dist, Greedy-Info and CSO choose
-from; or only the ``max_candidates`` nearest valid ones) by lookahead rollouts in the
-decision-level model (:class:`~.decision_model.DecisionModel`, built from the live env: the
-env's own decisions, local policy and sensor, without physics):
+from; or, with ``max_candidates``, Greedy-Info's choice and the nearest others) by lookahead
+rollouts in the decision-level model (:class:`~.decision_model.DecisionModel`, built from the
+live env: the env's own decisions, local policy and sensor, without physics):
 
 1. drive to the candidate (one global decision);
 2. continue with Greedy-Info until the coverage reaches ``target`` (default 0.95, the second
    threshold of the CSO paper's tables; once the live coverage is past it, the env's
-   ``coverage_goal``), the episode ends, or ``horizon_steps`` local steps have passed;
+   ``coverage_goal``), the episode ends, or ``horizon_steps`` local steps have passed (default
+   250, ten global steps);
 3. cost (``score``): ``"shortfall"`` (default), the coverage missing to the target summed over
    the local steps, ``sum_t max(target - c_t, 0)`` (coverage x steps; a rollout that ends short
    of the target pays its last shortfall for every step left to the horizon); ``"steps"``, the
@@ -20,7 +21,7 @@ env's own decisions, local policy and sensor, without physics):
 
 Exploration is chaotic: one rollout's steps to 95 % change by up to a factor 2 when the start
 heading changes by 0.02 rad (the greedy tail takes other goals). So each candidate's cost is the
-mean of ``samples`` rollouts (default 3) from the robot's heading and the heading turned by
+mean of ``samples`` rollouts from the robot's heading and the heading turned by
 ``+-jitter_rad``, ``+-2 jitter_rad``, ...; the shortfall, which weighs the last steps before the
 threshold by how little is missing, varies less than the crossing step itself. The candidate with
 the lowest mean cost wins, unless it is less than ``margin`` (5 %) cheaper than Greedy-Info's own
@@ -33,6 +34,14 @@ Cost: candidates are rolled out in Greedy-Info's order of preference and a candi
 as soon as its summed cost exceeds the best so far (branch and bound), so a decision costs about
 (valid frontiers) x ``samples`` x (decisions left to the target) model decisions, fewer with the
 pruning (``benchmarks/bench_oracle.py`` measures it).
+
+The defaults are what the shipped evaluation runs (``evaluate --policies oracle``): one sample,
+Greedy-Info's choice and its 3 nearest rivals, a 250-step horizon. A decision then costs about
+60 model decisions (``benchmarks/bench_oracle.py`` prints the time; the 29-scene evaluation
+from one start pose fits in an hour on 2 cores); more samples, all candidates and the whole
+episode as the horizon make a stronger, slower oracle. Whatever the setting, the oracle's gain
+over Greedy-Info is a lower bound on the room above it: its goal sequence is one that some
+policy could choose, and the best one is at least as good.
 
 The policy needs the env: the episode loop calls :meth:`OraclePolicy.bind` for every policy whose
 ``privileged`` attribute is true; :func:`run_privileged_episode` does that around
@@ -65,8 +74,8 @@ class OraclePolicy(GlobalPolicy):
             the env's ``coverage_goal``.
         horizon_steps: Local steps a rollout may run past the decision (None: to the episode's
             step budget).
-        max_candidates: Score only this many valid frontiers, the nearest ones (None: all valid
-            frontiers).
+        max_candidates: Score only this many valid frontiers, Greedy-Info's choice and the nearest
+            others (None: all valid frontiers).
         refresh_every: The decision model's traversable-map period, local steps (None: the
             model's default, the local policy's ``replan_every``).
         score: The rollout cost, one of :data:`SCORES` (see the module docstring).
@@ -93,11 +102,11 @@ class OraclePolicy(GlobalPolicy):
     def __init__(
         self,
         target: float = 0.95,
-        horizon_steps: int | None = None,
-        max_candidates: int | None = None,
+        horizon_steps: int | None = 250,
+        max_candidates: int | None = 4,
         refresh_every: int | None = None,
         score: str = "shortfall",
-        samples: int = 3,
+        samples: int = 1,
         jitter_rad: float = 0.02,
         margin: float = 0.05,
         seed: int | None = None,
@@ -253,13 +262,20 @@ class OraclePolicy(GlobalPolicy):
 
     def _candidates(self, mask: np.ndarray, info: dict) -> np.ndarray:
         """The valid rows to score, in Greedy-Info's order of preference (largest entropy,
-        then nearest, then lowest row); only the ``max_candidates`` nearest when set."""
+        then nearest, then lowest row). With ``max_candidates``: Greedy-Info's own choice and
+        the ``max_candidates - 1`` nearest other valid frontiers (so the base policy's choice is
+        always among them, and so is Greedy-Dist's)."""
         rows = np.flatnonzero(mask)
         d = np.asarray(info["frontier_distance_m"], float)
-        if self.max_candidates is not None and len(rows) > self.max_candidates:
-            rows = rows[np.lexsort((rows, d[rows]))[: self.max_candidates]]
         i = np.asarray(info["frontier_info"], float)
-        return rows[np.lexsort((rows, d[rows], -i[rows]))]
+        rows = rows[np.lexsort((rows, d[rows], -i[rows]))]
+        if self.max_candidates is not None and len(rows) > self.max_candidates:
+            others = rows[1:]
+            nearest = others[np.lexsort((others, d[others]))[: self.max_candidates - 1]]
+            keep = np.isin(rows, nearest)
+            keep[0] = True
+            rows = rows[keep]
+        return rows
 
 
 def _jitters(samples: int) -> list[int]:
