@@ -1,16 +1,17 @@
-"""Greedy-Dist planning time per global decision over whole episodes on large maps, by stage.
+"""Greedy planning time per global decision over whole episodes on large maps, by stage.
 
 A decision's planning time is the env's state part (traversable map, frontiers, FMM from the
 robot, frontier distances, frontier entropy, valid-range mask) plus the policy's selection. The
-critic's map channels are off: no policy needs them at inference. Seed 000, Table 1: Greedy
-0.015 s per decision. Also prints the local-step cost (scan, map update, local policy, physics)
-and the FMM cost with and without coarsening on the final map.
+critic's map channels are off: no policy needs them at inference. The CSO paper's Table 1:
+Greedy 0.015 s per decision. Also prints the local-step cost (scan, map update, local policy,
+physics) and the FMM cost with and without coarsening on the final map.
 
     python benchmarks/bench_planning.py [--maps data/maps/large-1.yaml ...] [--seed 0]
-        [--sensor lidar|depth]
+        [--sensors lidar depth] [--policies greedy-dist greedy-info]
 
-``--sensor`` picks the regime (default lidar, the CSO paper's real robot; depth, its simulated
-experiments: more, smaller decisions on the same map).
+``--sensors`` picks the regimes (default both: lidar, the CSO paper's real robot; depth, its
+simulated experiments: more, smaller decisions on the same map), ``--policies`` the greedy
+policies (default both).
 
 Wall times on a shared machine vary with its load; the script prints the load average and, per
 decision, the CPU time of the deciding thread as well.
@@ -51,10 +52,10 @@ class CpuTimedEnv(ExplorationEnv):
         return decision
 
 
-def episode(env: CpuTimedEnv, seed: int):
-    """Greedy-Dist to the end: per-decision stage wall times (ms), per-decision CPU ms, wall s,
-    local steps, coverage."""
-    policy = make_policy("greedy-dist", seed=seed)
+def episode(env: CpuTimedEnv, seed: int, name: str = "greedy-dist"):
+    """Policy ``name`` to the end: per-decision stage wall times (ms), per-decision CPU ms,
+    wall s, local steps, coverage."""
+    policy = make_policy(name, seed=seed)
     obs, info = env.reset(seed=seed)
     rows: list[dict[str, float]] = []
     cpu: list[float] = []
@@ -95,45 +96,57 @@ def main() -> None:
         ],
     )
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--sensor", choices=tuple(REGIMES), default="lidar", help="the regime")
+    parser.add_argument(
+        "--sensors", nargs="+", choices=tuple(REGIMES), default=list(REGIMES), help="regimes"
+    )
+    parser.add_argument("--policies", nargs="+", default=["greedy-dist", "greedy-info"])
     args = parser.parse_args()
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; one thread")
+    worst = {}
+    for sensor in args.sensors:
+        for name in args.policies:
+            for path in args.maps:
+                worst_key = (sensor, name)
+                means = run_one(path, sensor, name, args.seed)
+                old = worst.get(worst_key, (0.0, 0.0))
+                worst[worst_key] = (max(old[0], means[0]), max(old[1], means[1]))
+    print("\nmean planning time per decision, worst map:")
+    for (sensor, name), (wall, cpu) in worst.items():
+        verdict = "PASS" if wall <= TARGET_MS else "FAIL"
+        print(
+            f"  {sensor:>5} {name:>12}: wall {wall:6.2f} ms, CPU {cpu:6.2f} ms; target <= "
+            f"{TARGET_MS:.0f} ms (the CSO paper's Table 1): {verdict} (wall)"
+        )
+
+
+def run_one(path: str, sensor: str, name: str, seed: int) -> tuple[float, float]:
+    """One episode of ``name`` on the map at ``path`` in regime ``sensor``, its stage table
+    printed; returns the mean wall and CPU ms per decision."""
+    plan = load_map(path)
+    env = CpuTimedEnv(plan=plan, config=make_config(map_channels=False, sensor=sensor))
+    times, cpu, wall, steps, cov = episode(env, seed, name)
+    total = sum(times.values())
     print(
-        f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; one thread; "
-        f"{args.sensor} regime"
+        f"\n{sensor} regime, {name}, {path}: {plan.shape[1]} x {plan.shape[0]} cells, "
+        f"{plan.traversable_area_m2:.0f} m^2 ({plan.size_category}); "
+        f"{total.size} decisions, {steps} local steps, coverage {cov:.3f}, wall {wall:.1f} s"
     )
-    means = []
-    for path in args.maps:
-        plan = load_map(path)
-        env = CpuTimedEnv(plan=plan, config=make_config(map_channels=False, sensor=args.sensor))
-        times, cpu, wall, steps, cov = episode(env, args.seed)
-        total = sum(times.values())
-        print(
-            f"\n{path}: {plan.shape[1]} x {plan.shape[0]} cells, "
-            f"{plan.traversable_area_m2:.0f} m^2 ({plan.size_category}); "
-            f"{total.size} decisions, {steps} local steps, coverage {cov:.3f}, wall {wall:.1f} s"
-        )
-        print(f"{'stage':>12} {'mean ms':>8} {'p95 ms':>8}")
-        for s in STAGES:
-            print(f"{s:>12} {times[s].mean():>8.2f} {np.percentile(times[s], 95):>8.2f}")
-        print(f"{'decision':>12} {total.mean():>8.2f} {np.percentile(total, 95):>8.2f}")
-        print(f"{'(CPU time)':>12} {cpu.mean():>8.2f} {np.percentile(cpu, 95):>8.2f}")
-        state_s = (total.sum() - times["select"].sum()) / 1e3
-        print(
-            f"local steps: {(wall - state_s) / max(steps, 1) * 1e3:.2f} ms each "
-            f"(scan, map update, traversable map, local policy, physics, replanning)"
-        )
-        full, coarse = fmm_cost(env, None), fmm_cost(env, env.config.max_cells)
-        print(
-            f"FMM on the final map: {full:.2f} ms full resolution, {coarse:.2f} ms coarsened "
-            f"(max_cells {env.config.max_cells}): {full / coarse:.1f}x"
-        )
-        means.append((total.mean(), cpu.mean()))
-    wall_worst, cpu_worst = (max(m[i] for m in means) for i in (0, 1))
+    print(f"{'stage':>12} {'mean ms':>8} {'p95 ms':>8}")
+    for s in STAGES:
+        print(f"{s:>12} {times[s].mean():>8.2f} {np.percentile(times[s], 95):>8.2f}")
+    print(f"{'decision':>12} {total.mean():>8.2f} {np.percentile(total, 95):>8.2f}")
+    print(f"{'(CPU time)':>12} {cpu.mean():>8.2f} {np.percentile(cpu, 95):>8.2f}")
+    state_s = (total.sum() - times["select"].sum()) / 1e3
     print(
-        f"\nGreedy-Dist mean planning time per decision, worst map: wall {wall_worst:.2f} ms, "
-        f"CPU {cpu_worst:.2f} ms; target <= {TARGET_MS:.0f} ms (seed Table 1): "
-        f"{'PASS' if wall_worst <= TARGET_MS else 'FAIL'} (wall)"
+        f"local steps: {(wall - state_s) / max(steps, 1) * 1e3:.2f} ms each "
+        f"(scan, map update, traversable map, local policy, physics, replanning)"
     )
+    full, coarse = fmm_cost(env, None), fmm_cost(env, env.config.max_cells)
+    print(
+        f"FMM on the final map: {full:.2f} ms full resolution, {coarse:.2f} ms coarsened "
+        f"(max_cells {env.config.max_cells}): {full / coarse:.1f}x"
+    )
+    return float(total.mean()), float(cpu.mean())
 
 
 if __name__ == "__main__":

@@ -321,10 +321,10 @@ def test_exercise_checkers_accept_the_reference_and_reject_a_wrong_answer():
         hit = np.flatnonzero(cov >= thr)
         return int(step[hit[0]]) if hit.size else None
 
-    assert "match" in exr.check_greedy_dist(greedy_dist)
-    assert "match" in exr.check_greedy_info(greedy_info)
-    assert "match" in exr.check_steps_to(steps_to)
-    assert "match" in exr.check_reward(lambda a, m: 0.02 * a - 0.01 * m)
+    assert "correct on all" in exr.check_greedy_dist(greedy_dist)
+    assert "correct on all" in exr.check_greedy_info(greedy_info)
+    assert "correct on all" in exr.check_steps_to(steps_to)
+    assert "correct on all" in exr.check_reward(lambda a, m: 0.02 * a - 0.01 * m)
     with pytest.raises(AssertionError):
         exr.check_greedy_dist(lambda d, i, m: int(np.argmin(np.where(m, d, np.inf))))
     with pytest.raises(AssertionError):

@@ -6,7 +6,8 @@ exit 1 when a block differs from what the files say). A test runs the check, so 
 README cannot drift from the files it comes from.
 
 Blocks: ``exploration`` (every regime folder under ``data/results/exploration``: the policies over
-all scenes, and the paired comparison with Greedy-Info), ``navigation`` (the study's runs,
+all scenes, the paired comparison with Greedy-Info, and the privileged oracle's headroom per size
+category), ``navigation`` (the study's runs,
 ``data/results/navigation/results.md``).
 """
 
@@ -55,11 +56,15 @@ def exploration_block(root: Path) -> str:
         }
         planning = {r["policy"]: r for r in read_csv(folder / "planning_time.csv")}
         paired_path = folder / "paired.csv"
-        paired = {}
+        paired, headroom = {}, []
         if paired_path.is_file():
             for r in read_csv(paired_path):
-                if r["category"] == "all" and r["metric"] == "steps_to_95":
+                if r["metric"] != "steps_to_95":
+                    continue
+                if r["category"] == "all":
                     paired[r["policy"]] = r
+                if r["privileged"] == "True":
+                    headroom.append(r)
         rel = folder.relative_to(repo_root())
         lines = [
             f"**`{regime}` regime** ([{rel}]({rel})):",
@@ -85,6 +90,21 @@ def exploration_block(root: Path) -> str:
                 f"{_fmt(row['final_coverage'], 3)} | {_fmt(row['steps_to_90'], 1)} | "
                 f"{_fmt(plan.get('mean_ms'), 1)} / {_fmt(plan.get('p95_ms'), 1)} | {versus} |"
             )
+        if headroom:
+            lines += [
+                "",
+                "Headroom above Greedy-Info (privileged oracle; steps to 95 %, paired over the "
+                "scenes at the starts both ran):",
+                "",
+                "| policy | category | scenes | relative difference [95 % interval] | verdict |",
+                "| --- | --- | --- | --- | --- |",
+            ]
+            lines += [
+                f"| {POLICY_NAMES.get(r['policy'], r['policy'])} | {r['category']} | "
+                f"{r['scenes']} | {_pct(r['relative'])} % [{_pct(r['relative_low'])}, "
+                f"{_pct(r['relative_high'])}] | {r['verdict']} |"
+                for r in headroom
+            ]
         parts.append("\n".join(lines) + "\n")
     return "\n".join(parts)
 

@@ -1,16 +1,22 @@
 """Self-checking exercises of notebooks 00 (the course tour) and 09 (evaluation).
 
-Each ``check_*`` takes the reader's function, runs it on seeded cases and compares it with the
-library (exact equality, or ``np.allclose`` for curves). It returns a one-line verdict: "...
-correct on all N cases", or "... not attempted yet" while the function still raises
-``NotImplementedError``; a wrong answer raises ``AssertionError`` naming the first failing case.
-Notebook 00's Greedy-Dist exercise uses notebook 05's checker
+Each ``check_*`` takes the reader's function, runs it on fixed boundary cases (an area exactly on
+a category edge, a window of one step, an episode that ends long before the others, episodes of
+very different lengths) and on seeded random cases, and compares it with the library:
+:func:`~cso_tutorial.world.floorplan.size_category`, :func:`~.compare.early_late`,
+:func:`~.report.mean_curves` and :func:`~.report.planning_table`. It returns a one-line verdict:
+"... correct on all N cases", or "... not attempted yet" while the function still raises
+``NotImplementedError``. A wrong answer (a wrong value or shape, or an exception) raises
+``AssertionError`` naming the first failing case, what the library gives there and the rule it
+breaks, in words. Notebook 00's Greedy-Dist exercise uses notebook 05's checker
 (:func:`cso_tutorial.exploration.exercises.check_greedy_dist`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import warnings
+from collections.abc import Callable, Iterator
+from typing import Any
 
 import numpy as np
 
@@ -20,30 +26,103 @@ from .compare import early_late
 from .report import mean_curves, planning_table
 
 
+class _NotAttempted(Exception):
+    """The reader's function still raises ``NotImplementedError``."""
+
+
+def _call(fn: Callable, case: str, *args: Any) -> Any:
+    """``fn(*args)``; a stub raises :class:`_NotAttempted`, any other exception fails the case."""
+    try:
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # e.g. the mean of an empty slice
+            ok, got = attempt(fn, *args)
+    except Exception as err:
+        raise AssertionError(f"{case}: your function raised {type(err).__name__}: {err}") from err
+    if not ok:
+        raise _NotAttempted
+    return got
+
+
+def _fmt(x: Any, digits: int = 4) -> list:
+    return np.round(np.asarray(x, dtype=float), digits).tolist()
+
+
+def _numbers(got: Any, shape: tuple[int, ...]) -> np.ndarray | None:
+    """``got`` as a float array of ``shape``, or None if it is not one."""
+    try:
+        arr = np.asarray(got, dtype=float)
+    except (TypeError, ValueError):
+        return None
+    return arr if arr.shape == shape else None
+
+
 # ------------------------------------------------------------------------------ notebook 00
 def check_size_category(fn: Callable[[float], str], n: int = 300) -> str:
     """Exercise 00.1: ``fn(area_m2)`` returns the CSO paper's size category of a traversable area.
 
-    Seed 000, section 1.2: small (< 30 m^2), middle (30-100), large (100-260), super-large
-    (> 260); a boundary value belongs to the larger category.
+    The CSO paper, supplementary section 1.2: small (< 30 m^2), middle (30-100), large
+    (100-260), super-large (> 260); a boundary value belongs to the larger category.
     """
-    rng = np.random.default_rng(0)
+    name = "check_size_category"
     edges = [lo for lo, _ in SIZE_CATEGORIES.values()]
-    areas = [*edges, *(np.nextafter(e, -np.inf) for e in edges[1:]), *rng.uniform(0, 600, n)]
-    for area in areas:
-        ok, got = attempt(fn, float(area))
-        if not ok:
-            return not_attempted("check_size_category")
-        want = size_category(float(area))
-        assert got == want, f"area {area!r} m^2: got {got!r}, want {want!r}"
-    return passed("check_size_category", len(areas))
+    areas = [*edges, *(float(np.nextafter(e, -np.inf)) for e in edges[1:])]
+    areas += [float(np.nextafter(e, np.inf)) for e in edges] + [29.5, 99.99, 259.9, 1e4]
+    areas += [float(a) for a in np.random.default_rng(0).uniform(0, 600, n)]
+    try:
+        for area in areas:
+            case = f"area {area!r} m^2"
+            want = size_category(area)
+            got = _call(fn, case, area)
+            if got == want:
+                continue
+            if got not in SIZE_CATEGORIES:
+                hint = f"the category names are {', '.join(map(repr, SIZE_CATEGORIES))}"
+            elif area in edges:
+                hint = "an area exactly on a boundary belongs to the larger category"
+            else:
+                hint = "see the bounds in the text"
+            raise AssertionError(f"{case}: got {got!r}, want {want!r}; {hint}")
+    except _NotAttempted:
+        return not_attempted(name)
+    return passed(name, len(areas))
 
 
 # ------------------------------------------------------------------------------ notebook 09
-def _random_curve(rng: np.random.Generator, length: int) -> tuple[np.ndarray, np.ndarray]:
-    step = np.arange(length)
-    cov = np.minimum(np.cumsum(rng.uniform(0, 0.03, length)) + rng.uniform(0.1, 0.5), 1.0)
-    return step, cov
+def _jumpy_curve(rng: np.random.Generator, length: int) -> np.ndarray:
+    """A non-decreasing coverage curve with a few large jumps, so that neighbouring steps
+    differ and a window one step too long or too short changes the mean visibly; it rises by
+    0.3 to 0.6 in all and stays below 1, so the late steps differ too."""
+    inc = np.where(rng.random(length) < 0.2, rng.uniform(0.5, 1.0, length), 0.0)
+    inc += rng.uniform(0.0, 0.05, length)
+    inc[0] = 0.0
+    rise = np.cumsum(inc) / max(inc.sum(), 1e-9)
+    return rng.uniform(0.05, 0.4) + rng.uniform(0.3, 0.6) * rise
+
+
+def _window(part: float, length: int) -> int:
+    """Steps in each window (for the hint only: the expected values come from early_late)."""
+    return max(1, int(round(part * length)))
+
+
+def _gap_cases(rng: np.random.Generator, n: int) -> Iterator[tuple[int, float, str]]:
+    """``(length, part, why)``: fixed lengths first, then random ones. A length whose window
+    ``part * length`` is a half (x.5) is skipped: how to round a half is not the point here."""
+    yield 3, 0.1, "a window shorter than one step still holds one step"
+    yield 2, 0.25, "two steps: one early, one late"
+    yield 8, 0.25, "the windows hold a quarter of the steps 0 .. H (H + 1 of them)"
+    yield 9, 0.25, "2.25 steps round to 2"
+    yield 7, 0.25, "1.75 steps round to 2"
+    yield 11, 0.1, "1.1 steps round to 1"
+    yield 12, 0.5, "half the steps each: early and late meet"
+    yield 21, 0.1, "2.1 steps round to 2"
+    yield 13, 0.2, "2.6 steps round to 3"
+    made = 0
+    while made < n:
+        length = int(rng.integers(2, 120))
+        part = float(rng.choice([0.1, 0.2, 0.25, 0.3, 0.5]))
+        if abs(part * length % 1 - 0.5) > 1e-6:
+            made += 1
+            yield length, part, "random case"
 
 
 def check_early_late_gap(
@@ -53,26 +132,43 @@ def check_early_late_gap(
     curves given at every local step ``0 .. H`` (same length): the mean of ``cov_a - cov_b``
     over the first and over the last ``round(part * (H + 1))`` steps (at least one), as
     :func:`~.compare.early_late`."""
+    name = "check_early_late_gap"
     rng = np.random.default_rng(2)
+    cases = list(_gap_cases(rng, n))
+    try:
+        for length, part, why in cases:
+            cov_a, cov_b = _jumpy_curve(rng, length), _jumpy_curve(rng, length)
+            steps = np.arange(length)
+            row = early_late(
+                {("a", "c"): (steps, cov_a), ("b", "c"): (steps, cov_b)}, "a", "b", "c", part
+            )
+            want = (row["early_gap"], row["late_gap"])
+            case = f"two curves of {length} steps (H = {length - 1}), part {part} ({why})"
+            got = _call(fn, case, cov_a.copy(), cov_b.copy(), part)
+            arr = _numbers(got, (2,))
+            assert arr is not None, f"{case}: got {got!r}, want a pair (early gap, late gap)"
+            k = _window(part, length)
+            # early_late rounds to 4 decimals
+            assert np.allclose(arr, want, rtol=0.0, atol=6e-5), (
+                f"{case}: got {_fmt(arr)}, want {list(want)}; each window holds {k} step"
+                f"{'s' if k > 1 else ''} here, the early one from step 0, the late one up to "
+                "step H, and the gap is cov_a - cov_b"
+            )
+    except _NotAttempted:
+        return not_attempted(name)
+    return passed(name, len(cases))
+
+
+def _episode_cases(rng: np.random.Generator, n: int) -> Iterator[tuple[int, list[np.ndarray], str]]:
+    """``(stride, coverages, why)``: episode ``k`` is recorded at steps ``0, stride, ...``."""
+    yield 10, [_jumpy_curve(rng, 3), _jumpy_curve(rng, 12)], "one episode ends long before"
+    yield 5, [_jumpy_curve(rng, 6)], "a single episode"
+    yield 1, [_jumpy_curve(rng, k) for k in (2, 9, 5)], "stride 1, three lengths"
+    yield 2, [_jumpy_curve(rng, k) for k in (7, 7, 3, 10)], "stride 2, four episodes"
     for _ in range(n):
-        length = int(rng.integers(2, 120))
-        part = float(rng.choice([0.1, 0.25, 0.5]))
-        if (part * length) % 1 == 0.5:  # round() half to even: keep the count unambiguous
-            length += 1
-        _, cov_a = _random_curve(rng, length)
-        _, cov_b = _random_curve(rng, length)
-        steps = np.arange(length)
-        want = early_late(
-            {("a", "c"): (steps, cov_a), ("b", "c"): (steps, cov_b)}, "a", "b", "c", part
-        )
-        ok, got = attempt(fn, cov_a.copy(), cov_b.copy(), part)
-        if not ok:
-            return not_attempted("check_early_late_gap")
-        assert np.allclose(got, (want["early_gap"], want["late_gap"]), atol=6e-5), (
-            f"{length} steps, part {part}: got {np.round(got, 4).tolist()}, want "
-            f"{[want['early_gap'], want['late_gap']]}"
-        )
-    return passed("check_early_late_gap", n)
+        stride = int(rng.choice([1, 2, 5, 10]))
+        lengths = rng.integers(2, 30, size=int(rng.integers(2, 6)))
+        yield stride, [_jumpy_curve(rng, int(k)) for k in lengths], "random case"
 
 
 def check_mean_curve(
@@ -81,59 +177,88 @@ def check_mean_curve(
 ) -> str:
     """Exercise 09.2: ``fn(episodes, stride)``: the mean coverage curve of several episodes.
 
-    ``episodes`` is a list of ``(step, coverage)`` arrays (steps start at 0, every ``stride``
-    steps); the answer is ``(grid, mean)`` on ``grid = 0, stride, ... , longest last step``,
-    an episode that ended early holding its final coverage (seed Fig. 4, ``mean_curves``).
+    ``episodes`` is a list of ``(step, coverage)`` arrays (steps ``0, stride, 2 stride, ...``);
+    the answer is ``(grid, mean)`` on ``grid = 0, stride, ... , the longest episode's last
+    step``, an episode that ended early holding its final coverage (as
+    :func:`~.report.mean_curves`).
     """
-    rng = np.random.default_rng(3)
-    for _ in range(n):
-        stride = int(rng.choice([1, 5, 10]))
-        episodes = []
-        for _ in range(int(rng.integers(1, 5))):
-            _, cov = _random_curve(rng, int(rng.integers(2, 30)))
-            episodes.append((np.arange(len(cov)) * stride, cov))
-        rows = [
-            dict(policy="p", category="c", scene=str(k), seed="0", step=str(s), coverage=str(c))
-            for k, (st, cv) in enumerate(episodes)
-            for s, c in zip(st, cv, strict=True)
-        ]
-        grid, mean = mean_curves(rows)[("p", "c")]
-        ok, got = attempt(fn, [(s.copy(), c.copy()) for s, c in episodes], stride)
-        if not ok:
-            return not_attempted("check_mean_curve")
-        # mean_curves samples every 10 steps: compare on its grid
-        g, m = (np.asarray(v, float) for v in got)
-        assert g.shape == m.shape and set(grid) <= set(g), (
-            f"stride {stride}, episode lengths {[len(c) for _, c in episodes]}: the grid must "
-            f"run 0, {stride}, ... to the longest episode's last step; got {g[:6].tolist()}..."
-        )
-        picked = m[np.searchsorted(g, grid)]
-        assert np.allclose(picked, mean, atol=1e-9), (
-            f"stride {stride}, episode lengths {[len(c) for _, c in episodes]}: got "
-            f"{np.round(picked, 4).tolist()}, want {np.round(mean, 4).tolist()} (at steps "
-            f"{grid.tolist()}); does a finished episode hold its last value?"
-        )
-    return passed("check_mean_curve", n)
+    name = "check_mean_curve"
+    cases = list(_episode_cases(np.random.default_rng(3), n))
+    try:
+        for stride, covs, why in cases:
+            episodes = [(np.arange(len(c)) * stride, c) for c in covs]
+            lengths = [len(c) for c in covs]
+            # mean_curves samples every 10 steps: recorded every 10 steps, its grid is the
+            # episodes' own grid, point for point
+            rows = [
+                dict(policy="p", category="c", scene=str(k), seed="0", step=str(10 * i), coverage=c)
+                for k, cov in enumerate(covs)
+                for i, c in enumerate(cov)
+            ]
+            grid10, want = mean_curves(rows)[("p", "c")]
+            grid = grid10 // 10 * stride
+            case = f"{len(covs)} episode(s) of {lengths} points every {stride} step(s) ({why})"
+            got = _call(fn, case, [(s.copy(), c.copy()) for s, c in episodes], stride)
+            try:
+                g, m = got
+            except (TypeError, ValueError):
+                raise AssertionError(f"{case}: got {got!r}, want a pair (grid, mean)") from None
+            g = _numbers(g, grid.shape)
+            assert g is not None and np.array_equal(g, grid), (
+                f"{case}: the grid must be 0, {stride}, ... up to the longest episode's last "
+                f"step {int(grid[-1])} ({len(grid)} points); got {np.asarray(got[0]).tolist()}"
+            )
+            m = _numbers(m, want.shape)
+            assert m is not None, f"{case}: the mean must have one value per grid point"
+            bad = np.flatnonzero(~np.isclose(m, want, rtol=0.0, atol=1e-9))
+            if bad.size:
+                i = int(bad[0])
+                ended = sum(1 for k in lengths if k - 1 < i)
+                hint = (
+                    f"{ended} episode(s) ended before it and hold their final coverage"
+                    if ended
+                    else "every episode is still running there"
+                )
+                raise AssertionError(
+                    f"{case}: at step {int(grid[i])} got {m[i]:.6g}, want {want[i]:.6g} (the mean "
+                    f"over all {len(covs)} episodes); {hint}"
+                )
+    except _NotAttempted:
+        return not_attempted(name)
+    return passed(name, len(cases))
 
 
 def check_pooled_planning_ms(fn: Callable[[np.ndarray, np.ndarray], float], n: int = 100) -> str:
     """Exercise 09.3: ``fn(decisions, mean_ms)``: the mean planning time per decision of a
-    policy over all its episodes, from each episode's decision count and mean (ms)."""
+    policy over all its episodes, from each episode's decision count and mean (ms), as
+    :func:`~.report.planning_table`."""
+    name = "check_pooled_planning_ms"
     rng = np.random.default_rng(4)
+    fixed = [
+        ([12], [7.5], "a single episode"),
+        ([1, 199], [40.0, 2.0], "a short and a long episode"),
+        ([3, 50, 8], [30.0, 10.0, 30.0], "three episodes"),
+        ([20, 20], [4.0, 9.0], "equal decision counts"),
+    ]
+    cases = [(np.array(d), np.array(m, float), why) for d, m, why in fixed]
     for _ in range(n):
-        k = int(rng.integers(1, 10))
-        decisions = rng.integers(1, 200, k)
-        mean_ms = rng.uniform(1, 40, k)
-        rows = [
-            dict(policy="p", decisions=str(d), mean_planning_ms=str(m), p95_planning_ms="0")
-            for d, m in zip(decisions, mean_ms, strict=True)
-        ]
-        (want,) = planning_table(rows)
-        ok, got = attempt(fn, decisions.copy(), mean_ms.copy())
-        if not ok:
-            return not_attempted("check_pooled_planning_ms")
-        assert np.isclose(float(got), want["mean_ms"], atol=0.006), (
-            f"decisions {decisions.tolist()}, means {np.round(mean_ms, 2).tolist()}: got {got}, "
-            f"want {want['mean_ms']} (each episode weighs by its decisions)"
-        )
-    return passed("check_pooled_planning_ms", n)
+        k = int(rng.integers(2, 10))
+        cases.append((rng.integers(1, 200, k), rng.uniform(1, 40, k), "random case"))
+    try:
+        for decisions, mean_ms, why in cases:
+            rows = [
+                dict(policy="p", decisions=str(d), mean_planning_ms=str(m), p95_planning_ms="0")
+                for d, m in zip(decisions, mean_ms, strict=True)
+            ]
+            (want,) = planning_table(rows)  # mean_ms rounded to 0.01 ms
+            case = f"decisions {decisions.tolist()}, episode means {_fmt(mean_ms, 3)} ms ({why})"
+            got = _call(fn, case, decisions.copy(), mean_ms.copy())
+            arr = _numbers(got, ())
+            assert arr is not None, f"{case}: got {got!r}, want one number (ms)"
+            assert abs(float(arr) - want["mean_ms"]) <= 0.006, (
+                f"{case}: got {float(arr):.4f}, want {want['mean_ms']} ms; it is the mean over "
+                "every decision of the policy, so an episode with more decisions counts more"
+            )
+    except _NotAttempted:
+        return not_attempted(name)
+    return passed(name, len(cases))
