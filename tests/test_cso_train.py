@@ -302,3 +302,22 @@ def test_behaviour_cloning_fits_the_teacher(tmp_path):
     agent = CsoAgent(CsoAgentConfig(critic=CriticConfig(widths=(4, 8, 8, 4, 2), hidden=(16, 8))))
     stats = behaviour_cloning(agent, demos, epochs=60, generator=torch.Generator().manual_seed(0))
     assert stats["bc_accuracy"] >= 0.8, stats
+
+
+def test_train_cso_takes_the_regime(tmp_path, monkeypatch):
+    seen = {}
+
+    def record(config, out, **kwargs):
+        seen["sensor"] = config.sensor
+        raise SystemExit(0)
+
+    monkeypatch.setattr("cso_tutorial.commands.train_cso.train", record)
+    with pytest.raises(SystemExit):
+        main(["train-cso", "--sensor", "depth", "--no-progress", "--out", str(tmp_path / "run")])
+    assert seen == {"sensor": "depth"}
+    assert train_module._make_env(50, False, False, "depth").config.sensor == "depth"
+    stored = TrainConfig().to_dict()
+    del stored["sensor"]  # a config written before the regimes existed
+    assert TrainConfig.from_dict(stored).sensor == "lidar"
+    with pytest.raises(SystemExit):
+        main(["train-cso", "--sensor", "sonar"])

@@ -13,6 +13,7 @@ import json
 from pathlib import Path
 
 from ..cso.train import TrainConfig, stored_config, train
+from ..exploration.env import REGIMES
 from ..files import check_output_dir
 from .provenance import command_line
 
@@ -33,6 +34,8 @@ def train_cso(args: argparse.Namespace) -> int:
         if args.val_every < 0:
             raise ValueError(f"--val-every must be >= 0, got {args.val_every}")
         config.val_every = args.val_every
+    if args.sensor is not None:
+        config.sensor = args.sensor  # argparse checked it against REGIMES
     if args.bc_policy is not None:
         config.bc_policy = args.bc_policy
     if args.bc_episodes is not None:
@@ -79,6 +82,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--bc-episodes", type=int, help="teacher episodes for --bc-policy (default 40)")
     p.add_argument("--learning-rate", type=float, help="PPO actor learning rate (default 1e-3)")
+    p.add_argument(
+        "--sensor",
+        choices=tuple(REGIMES),
+        help="exploration regime of the training and validation episodes (default lidar)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--command", help=argparse.SUPPRESS)
     p.set_defaults(func=train_cso)

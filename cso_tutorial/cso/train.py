@@ -134,6 +134,10 @@ class TrainConfig:
     """validation scenes used (the first of each category in turn: small, middle, large...)"""
     val_max_local_steps: int = 600
     """local-step budget of a validation episode"""
+    sensor: str = "lidar"
+    """the exploration regime of training and validation episodes, a key of
+    :data:`~cso_tutorial.exploration.env.REGIMES` (a stored config without it was trained with
+    the lidar)"""
     ppo: PPOConfig = field(default_factory=default_ppo)
     """PPO hyperparameters"""
     agent: CsoAgentConfig = field(default_factory=default_agent)
@@ -190,11 +194,16 @@ def validation_scenes(n: int) -> list[Scene]:
     return picked
 
 
-def _make_env(max_local_steps: int, random_start: bool, map_channels: bool = True):
+def _make_env(
+    max_local_steps: int, random_start: bool, map_channels: bool = True, sensor: str = "lidar"
+):
     from ..exploration.env import ExplorationEnv, make_config
 
     cfg = make_config(
-        max_steps=max_local_steps, random_start=random_start, map_channels=map_channels
+        max_steps=max_local_steps,
+        random_start=random_start,
+        map_channels=map_channels,
+        sensor=sensor,
     )
     return ExplorationEnv(plan=None, category="small", config=cfg)
 
@@ -260,11 +269,13 @@ def run_training_episode(
     }
 
 
-def evaluate_policy(agent: CsoAgent, scene_list: list[Scene], max_local_steps: int) -> list[float]:
+def evaluate_policy(
+    agent: CsoAgent, scene_list: list[Scene], max_local_steps: int, sensor: str = "lidar"
+) -> list[float]:
     """Mean coverage over the local-step budget (the area under the coverage curve divided by the
     budget; after the episode ends its final coverage counts) of the deterministic policy on each
     scene, from the plan's start. It rewards both completeness and speed."""
-    env = _make_env(max_local_steps, random_start=False, map_channels=False)
+    env = _make_env(max_local_steps, random_start=False, map_channels=False, sensor=sensor)
     out = []
     for scene in scene_list:
         obs, info = env.reset(seed=0, options={"plan": scene.floorplan()})
@@ -372,7 +383,9 @@ def _warm_start(agent: CsoAgent, config: TrainConfig, gen: torch.Generator, prog
 
     t0 = time.perf_counter()
     teacher = make_policy(config.bc_policy, seed=config.seed)
-    env = _make_env(config.max_local_steps, config.random_start, map_channels=False)
+    env = _make_env(
+        config.max_local_steps, config.random_start, map_channels=False, sensor=config.sensor
+    )
     episodes = [
         (bc_scene(config, k).floorplan(), config.seed * 1_000_003 + 1_000_000 + k)
         for k in range(config.bc_episodes)
@@ -584,7 +597,11 @@ def _new_run(config: TrainConfig, out: Path, command: str, progress: bool) -> _R
 def _validate(run: _Run, val_list: list[Scene]) -> float:
     """Mean validation coverage AUC of the deterministic policy."""
     run.agent.eval()
-    val = float(np.mean(evaluate_policy(run.agent, val_list, run.config.val_max_local_steps)))
+    val = float(
+        np.mean(
+            evaluate_policy(run.agent, val_list, run.config.val_max_local_steps, run.config.sensor)
+        )
+    )
     run.agent.train()
     return val
 
@@ -700,7 +717,7 @@ def train(
         config, out, command or "", progress
     )
     config = run.config
-    env = _make_env(config.max_local_steps, config.random_start)
+    env = _make_env(config.max_local_steps, config.random_start, sensor=config.sensor)
     val_list = validation_scenes(config.val_scenes) if config.val_every else []
     if not resume:
         if val_list:
