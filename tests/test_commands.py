@@ -171,7 +171,7 @@ def test_canonical_command_spells_out_every_option_and_reparses_to_the_same_args
     line = command_line(parsed(argv))
     assert line == (
         "python -m cso_tutorial evaluate --policies greedy-dist random --split test "
-        "--sensor lidar --episodes 3 --workers 2 --out 'a b' --no-gifs"
+        "--sensor depth --episodes 3 --workers 2 --out 'a b' --no-gifs"
     )
     again = parsed(shlex.split(line)[3:])
     assert vars(again) | {"subparser": None} == vars(parsed(argv)) | {"subparser": None}

@@ -173,7 +173,7 @@ def test_a_folder_of_one_regime_is_not_resumed_in_the_other(tmp_path, capsys):
         (row,) = list(csv.DictReader(f))
     assert row["sensor"] == "depth"
     before = (out / "episodes.csv").read_bytes()
-    assert main(argv) == 2  # the lidar regime, the default
+    assert main(argv + ["--sensor", "lidar"]) == 2
     assert "holds episodes of the depth regime, not 'lidar'" in capsys.readouterr().err
     assert (out / "episodes.csv").read_bytes() == before
     with pytest.raises(ValueError, match="one results folder holds one regime"):
@@ -181,5 +181,5 @@ def test_a_folder_of_one_regime_is_not_resumed_in_the_other(tmp_path, capsys):
     with pytest.raises(ValueError, match="depth regime"):
         run_tasks(make_tasks(["random"], [_Scene("small", 300)], max_steps=4), out)
     check_folder_sensor(out, "depth")  # the same regime resumes
-    assert main(argv + ["--sensor", "depth"]) == 0
+    assert main(argv) == 0  # depth, evaluate's default
     assert "0 episodes run" in capsys.readouterr().out

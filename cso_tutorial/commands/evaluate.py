@@ -1,8 +1,8 @@
 """``python -m cso_tutorial evaluate``: the CSO paper's comparisons, reproduced in one command.
 
-``--sensor`` picks the regime: ``lidar`` (default; the CSO paper's real robot, a 360-degree
-YDLIDAR X2L) or ``depth`` (the paper's simulated experiments and its comparison regime: the
-LIMO's depth camera as a 67.9-degree, 3 m fan, where the goal choice matters). ``--episodes N``
+``--sensor`` picks the regime: ``depth`` (default: the paper's simulated experiments and its
+comparison regime, the LIMO's depth camera as a 67.9-degree, 3 m fan, where the goal choice
+matters) or ``lidar`` (the CSO paper's real robot, a 360-degree YDLIDAR X2L). ``--episodes N``
 runs every scene from ``N`` start poses (default 3): episode 0 from the plan's start, episodes
 1 .. N-1 from seeded random starts that depend on the scene and the episode index only, so
 every policy starts episode ``k`` from the same pose.
@@ -145,7 +145,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--scenes", type=int, help="only the first N scenes of the split (1 to its size)"
     )
     p.add_argument("--maps", nargs="*", default=[], help="extra map files (ROS YAML or image)")
-    add_sensor_argument(p)
+    add_sensor_argument(p, default="depth")
     p.add_argument(
         "--episodes",
         type=int,

@@ -34,17 +34,18 @@ DEFAULT_OUT = "out/explore"
 PREFERENCE = ("greedy-dist", "cso")
 
 
-def add_sensor_argument(p: argparse.ArgumentParser) -> None:
-    """``--sensor lidar|depth``: the exploration regime (shared by ``explore`` and ``evaluate``)."""
+def add_sensor_argument(p: argparse.ArgumentParser, default: str = "lidar") -> None:
+    """``--sensor lidar|depth``: the exploration regime (shared by ``explore`` and ``evaluate``;
+    ``default``: lidar for one episode, depth for the paper's comparison)."""
     from ..exploration.env import REGIMES
 
     p.add_argument(
         "--sensor",
-        default="lidar",
+        default=default,
         choices=tuple(REGIMES),
-        help="regime: lidar (default; the CSO paper's real robot, 360-degree YDLIDAR X2L) or "
-        "depth (the paper's simulated experiments, the comparison regime: a 67.9-degree, "
-        "3 m depth fan)",
+        help=f"regime (default {default}): lidar (the CSO paper's real robot, a 360-degree "
+        "YDLIDAR X2L) or depth (the paper's simulated experiments, the comparison regime: a "
+        "67.9-degree, 3 m depth fan)",
     )
 
 
