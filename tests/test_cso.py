@@ -356,3 +356,32 @@ def test_env_mask_is_never_empty_while_a_frontier_is_reachable():
         if terminated or truncated:
             break
     assert checked_a_choice, "no state where delta left a reachable frontier out"
+
+
+def test_the_training_plot_gives_the_validation_score_its_own_panel():
+    import matplotlib.pyplot as plt
+
+    from cso_tutorial.cso.plots import plot_training_log
+
+    n = 6
+    log = {
+        k: np.linspace(0.0, 1.0, n)
+        for k in (
+            "update",
+            "mean_return",
+            "mean_coverage",
+            "policy_loss",
+            "value_loss",
+            "approx_kl",
+            "clipfrac",
+            "explained_variance",
+        )
+    }
+    log["val_auc"] = np.array([np.nan, 0.5, np.nan, 0.6, np.nan, 0.7])
+    axes = plot_training_log(log)
+    assert len(axes) == 5
+    assert [line.get_label() for line in axes[3].get_lines()] == ["explained variance"]
+    np.testing.assert_array_equal(axes[4].get_lines()[0].get_ydata(), [0.5, 0.6, 0.7])
+    del log["val_auc"]
+    assert len(plot_training_log(log)) == 4
+    plt.close("all")

@@ -100,10 +100,12 @@ def read_log(path: str | Path) -> dict[str, np.ndarray]:
 
 
 def plot_training_log(log: dict[str, np.ndarray], axes=None, window: int = 5):
-    """Four panels over PPO updates: return and coverage (moving mean over ``window``),
-    losses, approx_kl and clipfrac, explained variance and validation coverage AUC."""
+    """Panels over PPO updates: return and coverage (moving mean over ``window``), losses,
+    approx_kl and clipfrac, explained variance, and (a fifth panel, when the log has validation
+    runs) the validation coverage AUC. ``axes``: at least four (five for the validation)."""
+    has_val = "val_auc" in log and np.isfinite(log["val_auc"]).any()
     if axes is None:
-        _, axes = plt.subplots(1, 4, figsize=(20, 3.8))
+        _, axes = plt.subplots(1, 5 if has_val else 4, figsize=(24 if has_val else 20, 3.8))
     u = log["update"]
 
     def smooth(y):
@@ -124,13 +126,15 @@ def plot_training_log(log: dict[str, np.ndarray], axes=None, window: int = 5):
     axes[2].plot(u, log["clipfrac"], label="clipfrac")
     axes[2].set_title("approx_kl, clipfrac")
     axes[3].plot(u, log["explained_variance"], label="explained variance")
-    if "val_auc" in log and np.isfinite(log["val_auc"]).any():
-        ok = np.isfinite(log["val_auc"])
-        axes[3].plot(u[ok], log["val_auc"][ok], "o-", label="validation coverage AUC")
     axes[3].set_ylim(-0.5, 1.05)
-    axes[3].set_title("explained variance, validation")
+    axes[3].set_title("explained variance")
+    if has_val and len(axes) > 4:
+        ok = np.isfinite(log["val_auc"])
+        axes[4].plot(u[ok], log["val_auc"][ok], "o-", color="tab:purple", label="validation")
+        axes[4].set_title("validation coverage AUC")
     for ax in axes:
         ax.set_xlabel("PPO update")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, loc="lower right")
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8, loc="lower right")
     return axes

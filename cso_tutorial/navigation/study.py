@@ -359,8 +359,8 @@ def train_run(
     env.close()
     log(
         f"{spec.name}: {report['timesteps']} steps, {wall:.0f} s, eval success "
-        f"{summary['success_rate']:.2f} collision {summary['collision_rate']:.2f} timeout "
-        f"{summary['timeout_rate']:.2f}"
+        f"{summary['success_rate']:.2f} collision {summary['collision_rate']:.2f} out of range "
+        f"{summary['out_of_range_rate']:.2f} timeout {summary['timeout_rate']:.2f}"
     )
     return report
 
