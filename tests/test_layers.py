@@ -3,8 +3,9 @@
 Low to high: world (and the leaf helpers ``settings``, ``files``, ``checking``); mapping and viz;
 planning and datasets; exploration and navigation; cso; evaluation; the command layer
 (``commands``), then ``cli``. A module may import its own package and packages of lower layers
-only (so no two packages import each other), and world imports nothing of ours at all. Imports
-inside functions count too.
+only (so no two packages import each other); world imports nothing of ours but ``checking``, the
+exercises' verdict helpers, which import nothing of ours at all. Imports inside functions count
+too.
 """
 
 from __future__ import annotations
@@ -80,10 +81,18 @@ def test_imports_go_down_only(path: Path):
     for target in imported_units(path) - {unit}:
         assert target in RANK, f"{path}: imports unknown unit {target!r}"
         if unit == "world":
-            raise AssertionError(f"{path}: world imports nothing of ours, found {target!r}")
+            assert target == "checking", (
+                f"{path}: world imports nothing of ours but the leaf helper checking, "
+                f"found {target!r}"
+            )
+            continue
         assert RANK[target] < RANK[unit], (
             f"{path}: {unit} (layer {RANK[unit]}) imports {target} (layer {RANK[target]})"
         )
+
+
+def test_the_leaf_helper_of_the_world_layer_imports_nothing_of_ours():
+    assert imported_units(ROOT / "checking.py") == set()
 
 
 def test_the_checker_sees_violations():

@@ -8,7 +8,7 @@ from scipy import ndimage
 
 from cso_tutorial.mapping import OccupancyGrid, logit
 from cso_tutorial.mapping import exercises as ex
-from cso_tutorial.world import FREE, UNKNOWN, generate_floorplan
+from cso_tutorial.world import FREE, OCCUPIED, UNKNOWN, generate_floorplan
 
 
 def stub(*args):
@@ -57,19 +57,27 @@ def test_cell_entropy():
 
 
 def test_frontier_cells():
-    def right(states):
+    def right(states, clearance):
         unknown = np.pad(states == UNKNOWN, 1)
         near = unknown[:-2, 1:-1] | unknown[2:, 1:-1] | unknown[1:-1, :-2] | unknown[1:-1, 2:]
-        return (states == FREE) & near
+        out = (states == FREE) & near
+        if clearance > 0:
+            r = int(np.floor(clearance + 1e-9))
+            di, dj = np.mgrid[-r : r + 1, -r : r + 1]
+            disc = di**2 + dj**2 <= clearance**2 + 1e-9
+            out &= ~ndimage.binary_dilation(states == OCCUPIED, structure=disc)
+        return out
 
-    def eight(states):  # wrong: 8-neighbourhood
+    def eight(states, clearance):  # wrong: 8-neighbourhood (and no clearance)
         near = ndimage.binary_dilation(states == UNKNOWN, np.ones((3, 3), bool))
         return (states == FREE) & near
 
     assert "correct" in ex.check_frontier_cells(right)
     assert "not attempted" in ex.check_frontier_cells(stub)
-    with pytest.raises(AssertionError, match="4-neighbour"):
+    with pytest.raises(AssertionError, match="diagonal neighbour does not count"):
         ex.check_frontier_cells(eight)
+    with pytest.raises(AssertionError, match="within the clearance"):
+        ex.check_frontier_cells(lambda states, clearance: right(states, 0.0))
 
 
 def test_unknown_disc_entropy():

@@ -43,7 +43,7 @@ STAND_IN = "greedy-info"
 #: The command that makes the shipped full run (``data/results/exploration``).
 EVALUATE_COMMAND = "python -m cso_tutorial evaluate --out {out}"
 
-#: Seed 000, supplementary Table 1: planning time per decision in seconds (their machine).
+#: The CSO paper, supplementary Table 1: planning time per decision in seconds (their machine).
 SEED_TABLE1_S: dict[str, float] = {
     "Greedy [11]": 0.015,
     "ANS": 0.004,

@@ -1,8 +1,9 @@
 """The scene splits: disjoint train, validation and test floor plans in the CSO paper's proportions.
 
-Seed 000 (section 1.2) splits Matterport3D by traversable area into small (< 30 m^2), middle
-(30-100 m^2), large (100-260 m^2) and super-large (> 260 m^2) scenes: 61 training scenes (8, 27, 16,
-10) and 29 test scenes (4, 12, 10, 3); the validation set has the test set's make-up. Here every
+The CSO paper (supplementary §1.2) splits Matterport3D by traversable area into small
+(< 30 m^2), middle (30-100 m^2), large (100-260 m^2) and super-large (> 260 m^2) scenes: 61
+training scenes (8, 27, 16, 10) and 29 test scenes (4, 12, 10, 3); the validation set has the
+test set's make-up. Here every
 scene is a generated floor plan ``generate_floorplan(category, seed)``; the splits draw their seeds
 from disjoint ranges (train 100+, validation 200+, test 300+ within each category), none of them
 the seed 1 of the shipped demo maps. Training (``train-cso``) and every evaluation read the splits

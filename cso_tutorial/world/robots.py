@@ -60,8 +60,8 @@ class RobotSpec:
         return np.array([[hl, hw], [-hl, hw], [-hl, -hw], [hl, -hw]])
 
 
-#: Pioneer 3-AT: 508 x 497 mm body, 12 kg; seed 001 commands v in [0, 1] m/s, w in [-1, 1] rad/s
-#: (firmware limit 1.2 m/s); laser 160 mm ahead of the centre of rotation.
+#: Pioneer 3-AT: 508 x 497 mm body, 12 kg; the short-range paper commands v in [0, 1] m/s,
+#: w in [-1, 1] rad/s (firmware limit 1.2 m/s); laser 160 mm ahead of the centre of rotation.
 PIONEER_3AT = RobotSpec(
     name="Pioneer 3-AT",
     length=0.508,
@@ -149,9 +149,10 @@ class LidarSpec:
         )
 
 
-#: Seed 001's scanner: 180 degrees, 61 beams (3 degree spacing), 0.08 to 10 m, noiseless.
+#: The short-range paper's scanner: 180 degrees, 61 beams (3 degree spacing), 0.08 to 10 m,
+#: noiseless.
 SEED2_LIDAR = LidarSpec(
-    name="180deg 61-beam (seed 001)",
+    name="180deg 61-beam (short-range paper)",
     fov=np.pi,
     n_beams=61,
     range_min=0.08,
