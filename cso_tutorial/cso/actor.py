@@ -28,6 +28,7 @@ from torch import nn
 
 from ..exploration.observation import NODE_FEATURES
 from .graph import GraphBatch
+from .prior import PRIORS
 
 #: Distances are divided by this before the edge MLP, metres.
 EDGE_SCALE_M = 10.0
@@ -47,6 +48,19 @@ class ActorConfig:
     """message-passing layers (the CSO paper: 3)"""
     heads: int = 4
     """attention heads per layer (hidden must be divisible by it)"""
+    prior: str | None = None
+    """a base policy the scores are a residual on (:mod:`~.prior`): ``"greedy-info"``, or None
+    (the CSO paper's actor, scores alone)"""
+    prior_scale: float = 2.0
+    """logit step between consecutive ranks of the prior (only with ``prior``)"""
+
+    def __post_init__(self) -> None:
+        if self.prior is not None and self.prior not in PRIORS:
+            raise ValueError(
+                f"ActorConfig.prior must be one of {', '.join(PRIORS)} or None, got {self.prior!r}"
+            )
+        if not self.prior_scale > 0:
+            raise ValueError(f"ActorConfig.prior_scale must be > 0, got {self.prior_scale}")
 
 
 def _mlp(n_in: int, n_hidden: int, n_out: int) -> nn.Sequential:
@@ -102,6 +116,9 @@ class GraphActor(nn.Module):
         self.edge_encoder = _mlp(1, c.hidden, c.hidden)
         self.layers = nn.ModuleList(MessagePassingLayer(c.hidden, c.heads) for _ in range(c.layers))
         self.score = _mlp(c.hidden, c.hidden, 1)
+        if c.prior is not None:  # the residual starts at zero: the policy starts at the prior
+            nn.init.zeros_(self.score[-1].weight)
+            nn.init.zeros_(self.score[-1].bias)
 
     def forward(self, graph: GraphBatch) -> torch.Tensor:
         """Frontier scores ``(B, F)``; slots without a frontier node get 0 (mask them out)."""

@@ -22,6 +22,7 @@ from .actor import ActorConfig, GraphActor
 from .critic import CnnCritic, CriticConfig
 from .graph import graph_from_obs
 from .masks import MaskedCategorical
+from .prior import greedy_info_rank
 
 
 def _layer_init(layer: nn.Linear, std: float = 2**0.5, bias: float = 0.0) -> nn.Linear:
@@ -119,7 +120,12 @@ class CsoAgent(nn.Module):
     def distribution(self, obs: dict[str, torch.Tensor]) -> MaskedCategorical:
         """``Pi_mask(f | s)``: the masked categorical over frontier slots."""
         graph = graph_from_obs(obs)
-        return MaskedCategorical(self.actor(graph), graph.action_mask)
+        logits = self.actor(graph)
+        actor = self.config.actor
+        if actor.prior == "greedy-info":
+            prior = greedy_info_rank(graph.nodes, graph.edges, graph.action_mask)
+            logits = logits + actor.prior_scale * prior.to(logits.dtype)
+        return MaskedCategorical(logits, graph.action_mask)
 
     def get_value(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
         """``V(s)``, shape ``(B,)``."""
