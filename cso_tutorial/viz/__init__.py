@@ -4,6 +4,6 @@ concepts beside it (``mapping.plots``, ``planning.plots``, ``exploration.render`
 """
 
 from .plots import draw_floorplan, draw_robot, draw_scan
-from .widgets import snapshot_slider
+from .widgets import snapshot_slider, static_frames
 
-__all__ = ["draw_floorplan", "draw_robot", "draw_scan", "snapshot_slider"]
+__all__ = ["draw_floorplan", "draw_robot", "draw_scan", "snapshot_slider", "static_frames"]

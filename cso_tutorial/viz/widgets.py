@@ -1,4 +1,5 @@
-"""ipywidgets viewers: a slider that steps through the snapshots of a run."""
+"""ipywidgets viewers: a slider that steps through the snapshots of a run, and the same frames as
+ordinary figures for views that show no widgets (a rendered page, GitHub, a headless run)."""
 
 from __future__ import annotations
 
@@ -27,3 +28,15 @@ def snapshot_slider(n: int, draw, description: str = "snapshot"):
 
     slider.observe(lambda change: show(change["new"]), names="value")
     return slider, output, show
+
+
+def static_frames(draw, ks) -> None:
+    """Draw the frames ``ks`` with ``draw(k)`` as ordinary figures, one after the other.
+
+    A widget's output lives in the widget state, which a static view of the notebook does not
+    show; these figures stay in the cell's output. Use it next to :func:`snapshot_slider` with a
+    few telling frames (the first, one in the middle, the last).
+    """
+    for k in ks:
+        draw(int(k))
+        plt.show()
