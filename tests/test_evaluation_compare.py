@@ -19,7 +19,7 @@ from cso_tutorial.evaluation.compare import (
     load_results,
     markdown_table,
     pivot,
-    planning_vs_seed,
+    planning_vs_paper,
     same_rows,
 )
 from cso_tutorial.exploration.policies import POLICIES
@@ -95,16 +95,17 @@ def test_markdown_table_and_pivot():
         pivot(rows, "nope")
 
 
-def test_planning_vs_seed_pairs_table_1():
+def test_planning_vs_paper_pairs_table_1():
     rows = [
         dict(policy="cso", planning_time_s="0.012"),
         dict(policy="greedy-dist", planning_time_s="0.03"),
         dict(policy="random", planning_time_s="0.01"),
     ]
-    cso, greedy, rnd = planning_vs_seed(rows)
-    assert (cso["seed_method"], cso["seed_s"], cso["ours_over_seed"]) == ("CSO (Ours)", 0.024, 0.5)
-    assert (greedy["seed_s"], greedy["ours_over_seed"]) == (0.015, 2.0)
-    assert rnd["seed_s"] is None and rnd["ours_over_seed"] is None
+    cso, greedy, rnd = planning_vs_paper(rows)
+    cso_row = (cso["paper_method"], cso["paper_s"], cso["ours_over_paper"])
+    assert cso_row == ("CSO (Ours)", 0.024, 0.5)
+    assert (greedy["paper_s"], greedy["ours_over_paper"]) == (0.015, 2.0)
+    assert rnd["paper_s"] is None and rnd["ours_over_paper"] is None
 
 
 # ---------------------------------------------------------------------------------- curves

@@ -1,11 +1,11 @@
 """``python -m cso_tutorial evaluate``: the CSO paper's comparisons, reproduced in one command.
 
-``--sensor`` picks the regime: ``depth`` (default: the paper's simulated experiments and its
-comparison regime, the LIMO's depth camera as a 67.9-degree, 3 m fan, where the goal choice
-matters) or ``lidar`` (the CSO paper's real robot, a 360-degree YDLIDAR X2L). ``--episodes N``
-runs every scene from ``N`` start poses (default 3): episode 0 from the plan's start, episodes
-1 .. N-1 from seeded random starts that depend on the scene and the episode index only, so
-every policy starts episode ``k`` from the same pose.
+``--sensor`` picks the regime: ``depth`` (default: our stand-in for the paper's simulated
+experiments and its comparison regime, the LIMO's depth camera as a 67.9-degree, 3 m fan, where
+the goal choice matters) or ``lidar`` (the CSO paper's real robot, a 360-degree YDLIDAR X2L).
+``--episodes N`` runs every scene from ``N`` start poses (default 3): episode 0 from the plan's
+start, episodes 1 .. N-1 from seeded random starts that depend on the scene and the episode
+index only, so every policy starts episode ``k`` from the same pose.
 
 Every option is checked before any episode runs: ``--scenes`` (1 to the split's size),
 ``--episodes``, ``--workers`` and ``--max-steps`` (integers >= 1), the policies, the map files,

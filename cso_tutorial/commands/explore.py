@@ -1,7 +1,7 @@
 """``python -m cso_tutorial explore``: one exploration episode, measured and animated.
 
-``--sensor lidar|depth`` picks the regime (default lidar: the CSO paper's real robot; depth: its
-simulated experiments, the comparison regime).
+``--sensor lidar|depth`` picks the regime (default lidar: the CSO paper's real robot; depth: a
+depth camera, our stand-in for its simulated experiments and the comparison regime).
 
 Writes ``DIR/coverage.csv`` (step, explored_m2, coverage, path_m: one row per local step),
 ``DIR/summary.json`` (policy, map, steps, final_coverage, steps_to_90, path_to_90_m,
@@ -44,7 +44,7 @@ def add_sensor_argument(p: argparse.ArgumentParser, default: str = "lidar") -> N
         default=default,
         choices=tuple(REGIMES),
         help=f"regime (default {default}): lidar (the CSO paper's real robot, a 360-degree "
-        "YDLIDAR X2L) or depth (the paper's simulated experiments, the comparison regime: a "
+        "YDLIDAR X2L) or depth (a stand-in for the paper's simulated experiments: a "
         "67.9-degree, 3 m depth fan)",
     )
 

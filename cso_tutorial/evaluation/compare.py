@@ -9,7 +9,7 @@
   lead last changed; :func:`claim_verdict` reads such a row against the claim;
 * :func:`pivot` and :func:`category_means` spread a table or an episode column over the size
   categories;
-* :func:`planning_vs_seed` sets the planning-time table beside the CSO paper's Table 1;
+* :func:`planning_vs_paper` sets the planning-time table beside the CSO paper's Table 1;
 * :func:`curve_difference` compares two runs' coverage curves on their common steps (a live
   re-run against the shipped one: episodes are deterministic, so they agree exactly);
 * :func:`markdown_table` formats rows of dicts for display;
@@ -44,7 +44,7 @@ STAND_IN = "greedy-info"
 EVALUATE_COMMAND = "python -m cso_tutorial evaluate --out {out}"
 
 #: The CSO paper, supplementary Table 1: planning time per decision in seconds (their machine).
-SEED_TABLE1_S: dict[str, float] = {
+PAPER_TABLE1_S: dict[str, float] = {
     "Greedy [11]": 0.015,
     "ANS": 0.004,
     "UPEN (RRT)": 0.878,
@@ -53,7 +53,7 @@ SEED_TABLE1_S: dict[str, float] = {
     "CSO (Ours)": 0.024,
 }
 #: Which row of Table 1 each registered policy corresponds to (Random has none).
-SEED_COUNTERPART: dict[str, str] = {
+PAPER_COUNTERPART: dict[str, str] = {
     "greedy-dist": "Greedy [11]",
     "greedy-info": "Greedy [11]",
     "cso": "CSO (Ours)",
@@ -304,29 +304,29 @@ def category_means(
     return out
 
 
-def planning_vs_seed(planning_rows: list[dict]) -> list[dict]:
+def planning_vs_paper(planning_rows: list[dict]) -> list[dict]:
     """The planning-time table beside the CSO paper's Table 1.
 
     Args:
         planning_rows: Rows of :func:`~.report.planning_table` (or its CSV).
 
     Returns:
-        Per policy: ``policy``, ``ours_s`` (mean seconds per decision here), ``seed_method``
-        and ``seed_s`` (its Table 1 counterpart, None for Random), ``ours_over_seed``; the
+        Per policy: ``policy``, ``ours_s`` (mean seconds per decision here), ``paper_method``
+        and ``paper_s`` (its Table 1 counterpart, None for Random), ``ours_over_paper``; the
         ratios compare machines as much as methods, so read them against each other.
     """
     out = []
     for r in planning_rows:
         ours = float(r["planning_time_s"])
-        method = SEED_COUNTERPART.get(r["policy"])
-        seed = SEED_TABLE1_S.get(method) if method else None
+        method = PAPER_COUNTERPART.get(r["policy"])
+        paper = PAPER_TABLE1_S.get(method) if method else None
         out.append(
             {
                 "policy": r["policy"],
                 "ours_s": ours,
-                "seed_method": method,
-                "seed_s": seed,
-                "ours_over_seed": round(ours / seed, 2) if seed else None,
+                "paper_method": method,
+                "paper_s": paper,
+                "ours_over_paper": round(ours / paper, 2) if paper else None,
             }
         )
     return out

@@ -28,13 +28,10 @@ start, ``k >= 1`` a seeded random traversable pose that depends on the scene and
 the same pose (paired differences).
 
 Regimes: every task of a run has one regime (``sensor``: ``lidar``, the CSO paper's real robot,
-or ``depth``, its simulated experiments; :data:`~cso_tutorial.exploration.env.REGIMES`). It is a
-column of ``episodes.csv``, not part of the key: one results folder holds one regime, and
-:func:`run_tasks` refuses to resume a folder written in the other one.
-
-Everything is checked before any work starts: policy names against the registry, map files by
-loading them, the CSV headers of a folder being resumed. Every file is written atomically (a
-complete new version replaces the old one), so an interrupted run leaves no half-written row.
+or ``depth``, our stand-in for its simulated experiments; see
+:data:`~cso_tutorial.exploration.env.REGIMES`). It is a column of ``episodes.csv``, not part of
+the key: one results folder holds one regime, and :func:`run_tasks` refuses to resume a folder
+written in the other one.
 """
 
 from __future__ import annotations

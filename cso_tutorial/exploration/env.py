@@ -8,9 +8,11 @@ valid-distance-range mask), a global policy picks a frontier, and the local poli
 
 Two regimes (``ExplorationConfig.sensor``, :data:`REGIMES`): ``"lidar"``, the CSO paper's real
 robot (a 360-degree YDLIDAR X2L, 8 m; the default, and exactly the behaviour before the depth
-regime existed), and ``"depth"``, the paper's simulated experiments and the comparison regime
-(Active Neural SLAM and NeuralCoMapping map from egocentric depth: here the LIMO's ORBBEC Dabai
-as a 67.9-degree, 0.3 to 3.0 m fan 0.1 m ahead of the centre). With the narrow view the goal
+regime existed), and ``"depth"``, our stand-in for the paper's simulated experiments and the
+comparison regime. The paper's supplement does not name the sensor of its simulated runs; the
+methods it compares with (Active Neural SLAM, NeuralCoMapping) map from an egocentric depth
+camera, and the LIMO carries one: here its ORBBEC Dabai as a 67.9-degree, 0.3 to 3.0 m fan
+0.1 m ahead of the centre. With the narrow view the goal
 choice matters, and two behaviours are on in the depth regime only (each can be set by hand):
 a look-around at a reached goal whose frontier is still unknown
 (:meth:`~ExplorationEnv._look_around`), and a spin in place when no frontier is valid
@@ -83,8 +85,9 @@ CURVE_KEYS = ("step", "explored_m2", "coverage", "path_m", "x", "y")
 #: The exploration regimes, the values of ``ExplorationConfig.sensor``: which range sensor maps.
 REGIMES = {
     "lidar": "the CSO paper's real robot: a 360-degree YDLIDAR X2L, 0.12 to 8 m",
-    "depth": "the CSO paper's simulated experiments: egocentric depth (the LIMO's ORBBEC Dabai "
-    "as a 67.9-degree fan, 0.3 to 3.0 m), as Active Neural SLAM and NeuralCoMapping map",
+    "depth": "a stand-in for the CSO paper's simulated experiments (whose sensor it does not "
+    "name): egocentric depth, as Active Neural SLAM and NeuralCoMapping map, from the LIMO's "
+    "ORBBEC Dabai as a 67.9-degree fan, 0.3 to 3.0 m",
 }
 #: Local-step budget per episode when none is given, by regime and size category. The depth
 #: budgets leave Greedy-Info at least 1.5 times the local steps it needed to reach 95 % on the
