@@ -18,13 +18,13 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 import pymunk  # noqa: E402
 
-from cso_tutorial.world import PIONEER_3AT, SEED2_LIDAR, World, generate_floorplan  # noqa: E402
+from cso_tutorial.world import PIONEER_3AT, PIONEER_LIDAR, World, generate_floorplan  # noqa: E402
 
 
 def naive_scan(world: World) -> np.ndarray:
     """The per-beam pymunk query loop the vectorised lidar replaces."""
     x, y, th = world.pose
-    spec, off = SEED2_LIDAR, world.robot.lidar_offset
+    spec, off = PIONEER_LIDAR, world.robot.lidar_offset
     lx, ly = x + off * np.cos(th), y + off * np.sin(th)
     walls = pymunk.ShapeFilter(mask=0b01)
     out = np.empty(spec.n_beams)
@@ -37,7 +37,7 @@ def naive_scan(world: World) -> np.ndarray:
 
 def run(scan_fn, steps: int, seed: int) -> float:
     plan = generate_floorplan("middle", 1)
-    world = World(plan, PIONEER_3AT, SEED2_LIDAR, dt=0.1)
+    world = World(plan, PIONEER_3AT, PIONEER_LIDAR, dt=0.1)
     rng = np.random.default_rng(seed)
     cmds = np.stack([rng.uniform(0, 1, steps), rng.uniform(-1, 1, steps)], axis=1)
     t0 = time.perf_counter()
@@ -52,7 +52,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=20_000)
     args = parser.parse_args()
     plan = generate_floorplan("middle", 1)
-    world = World(plan, PIONEER_3AT, SEED2_LIDAR, dt=0.1)
+    world = World(plan, PIONEER_3AT, PIONEER_LIDAR, dt=0.1)
     for _ in range(50):  # the two lidars agree (to float rounding) before we time them
         world.step(0.8, 0.3)
         assert np.allclose(world.scan().ranges, naive_scan(world), atol=1e-6)

@@ -13,7 +13,7 @@ from cso_tutorial.world import (
     LIMO,
     OCCUPIED,
     PIONEER_3AT,
-    SEED2_LIDAR,
+    PIONEER_LIDAR,
     UNKNOWN,
     YDLIDAR_X2L,
     FloorPlan,
@@ -262,7 +262,7 @@ def test_lidar_exact_in_polygonal_room():
 
 def test_lidar_min_max_range_offset_and_circles():
     plan = room(30.0, 3.0)
-    lidar = Lidar(SEED2_LIDAR, offset=0.16)
+    lidar = Lidar(PIONEER_LIDAR, offset=0.16)
     caster = RayCaster(plan.boxes, [[1.5, 1.5, 0.25]])
     scan = lidar.scan(caster, (1.0, 1.5, 0.0))
     mid = len(scan.angles) // 2
@@ -270,9 +270,9 @@ def test_lidar_min_max_range_offset_and_circles():
     # Straight ahead from the lidar at x = 1.16: circle surface at x = 1.25.
     assert scan.ranges[mid] == pytest.approx(1.25 - 1.16, abs=1e-9)
     far = lidar.scan(RayCaster(plan.boxes), (1.0, 1.5, 0.0))
-    assert not far.hit[mid] and far.ranges[mid] == SEED2_LIDAR.range_max  # 28 m > 10 m
+    assert not far.hit[mid] and far.ranges[mid] == PIONEER_LIDAR.range_max  # 28 m > 10 m
     close = lidar.scan(RayCaster(plan.boxes), (29.75, 1.5, 0.0))  # wall 0.04 m ahead of lidar
-    assert close.hit[mid] and close.ranges[mid] == SEED2_LIDAR.range_min
+    assert close.hit[mid] and close.ranges[mid] == PIONEER_LIDAR.range_min
     assert len(scan.angles) == 61 and np.allclose(np.diff(np.degrees(scan.angles)), 3.0)
 
 
@@ -303,7 +303,7 @@ def footprint_overlap(plan: FloorPlan, pose, robot, shrink: float) -> bool:
     return bool(plan.solid[i, j].any())
 
 
-@pytest.mark.parametrize(("robot", "lidar"), [(PIONEER_3AT, SEED2_LIDAR), (LIMO, YDLIDAR_X2L)])
+@pytest.mark.parametrize(("robot", "lidar"), [(PIONEER_3AT, PIONEER_LIDAR), (LIMO, YDLIDAR_X2L)])
 def test_never_through_walls_at_top_speed(robot, lidar):
     plan = generate_floorplan("middle", 3)
     world = World(plan, robot, None, dt=0.1)
@@ -332,7 +332,7 @@ def test_same_plan_same_trajectory():
 
 def test_reset_in_collision_is_a_clear_error():
     plan = room(4.0, 4.0)
-    world = World(plan, PIONEER_3AT, SEED2_LIDAR)
+    world = World(plan, PIONEER_3AT, PIONEER_LIDAR)
     with pytest.raises(ValueError, match="overlaps a wall"):
         world.reset((0.2, 2.0, 0.0))
     pose = world.reset((2.0, 2.0, 0.5))
@@ -365,7 +365,7 @@ def test_sparse_and_dense_ray_casting_agree_exactly():
     ii, jj = np.nonzero(plan.reachable)
     limit = lidar_module._DENSE_LIMIT
     try:
-        for spec in (YDLIDAR_X2L, SEED2_LIDAR):
+        for spec in (YDLIDAR_X2L, PIONEER_LIDAR):
             for _ in range(50):
                 k = rng.integers(len(ii))
                 x, y = (float(v) for v in plan.cell_to_world(ii[k], jj[k]))

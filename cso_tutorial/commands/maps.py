@@ -16,7 +16,7 @@ from ..settings import data_dir
 from ..world.floorplan import FloorPlan
 from ..world.generate import generate_floorplan
 from ..world.mapio import load_map, save_map
-from ..world.robots import LIMO, PIONEER_3AT, SEED2_LIDAR, YDLIDAR_X2L, RobotSpec
+from ..world.robots import LIMO, PIONEER_3AT, PIONEER_LIDAR, YDLIDAR_X2L, RobotSpec
 
 #: The map ``show-map`` and ``explore`` use when none is given.
 DEFAULT_MAP = "maps/middle-1.yaml"
@@ -111,7 +111,7 @@ def show_map(args: argparse.Namespace) -> int:
     from ..viz.plots import draw_floorplan, draw_robot, draw_scan
     from ..world.sim import World
 
-    robot, lidar = (PIONEER_3AT, SEED2_LIDAR) if args.robot == "pioneer" else (LIMO, YDLIDAR_X2L)
+    robot, lidar = (PIONEER_3AT, PIONEER_LIDAR) if args.robot == "pioneer" else (LIMO, YDLIDAR_X2L)
     plan = plan_from_args(args, robot)
     out = check_output_dir(args.out)
     world = World(plan, robot, lidar)

@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from ..world.robots import PIONEER_3AT, SEED2_LIDAR
+from ..world.robots import PIONEER_3AT, PIONEER_LIDAR
 from .envs import R_SCALE, normalise_command
 
 
@@ -49,7 +49,7 @@ class GapFollower:
         self.lookahead = float(lookahead)
         self.k_turn = float(k_turn)
         self.stop_range = float(stop_range)
-        self.angles = SEED2_LIDAR.angles()
+        self.angles = PIONEER_LIDAR.angles()
         self._turn_side = 0.0
 
     def reset(self) -> None:
@@ -69,7 +69,7 @@ class GapFollower:
         along = c * px[None, :] + s * py[None, :]
         lateral = -s * px[None, :] + c * py[None, :]
         blocked = (np.abs(lateral) < self.half_width) & (along > 0.0)
-        return np.where(blocked, along, SEED2_LIDAR.range_max).min(axis=1)
+        return np.where(blocked, along, PIONEER_LIDAR.range_max).min(axis=1)
 
     def command(self, obs: np.ndarray) -> tuple[float, float]:
         """``(v, w)`` in m/s and rad/s for one observation (2 or 63 values, see the env)."""

@@ -33,7 +33,7 @@ import numpy as np
 from gymnasium import spaces
 
 from ..world.floorplan import OCCUPIED, FloorPlan
-from ..world.robots import PIONEER_3AT, SEED2_LIDAR
+from ..world.robots import PIONEER_3AT, PIONEER_LIDAR
 from ..world.sim import World
 from .hospital import PASS_CLEARANCE, NavMasks, generate_hospital, geodesic_from, nav_masks
 
@@ -550,18 +550,20 @@ class ShortRangeNavEnv(ShortRangeNavBase):
         self.layout_seed = int(layout_seed)
         self.goal_distance = (float(goal_distance[0]), float(goal_distance[1]))
         self.max_detour = float(max_detour)
-        n = SEED2_LIDAR.n_beams
-        low = np.concatenate([[0.0, -1.0], np.full(n, SEED2_LIDAR.range_min / R_SCALE)])
-        high = np.concatenate([[R_MAX / R_SCALE, 1.0], np.full(n, SEED2_LIDAR.range_max / R_SCALE)])
+        n = PIONEER_LIDAR.n_beams
+        low = np.concatenate([[0.0, -1.0], np.full(n, PIONEER_LIDAR.range_min / R_SCALE)])
+        high = np.concatenate(
+            [[R_MAX / R_SCALE, 1.0], np.full(n, PIONEER_LIDAR.range_max / R_SCALE)]
+        )
         self.observation_space = spaces.Box(
             low.astype(np.float32), high.astype(np.float32), dtype=np.float32
         )
-        self._ranges = np.full(n, SEED2_LIDAR.range_max)
+        self._ranges = np.full(n, PIONEER_LIDAR.range_max)
 
     # ------------------------------------------------------------------------------- hooks
     def _make_world(self, k: int) -> World:
         plan, _ = hospital_layout(self.layout_seed + k)
-        return World(plan, PIONEER_3AT, SEED2_LIDAR, dt=DT)
+        return World(plan, PIONEER_3AT, PIONEER_LIDAR, dt=DT)
 
     def _observe(self, pose: tuple[float, float, float]) -> np.ndarray:
         """Goal polar coordinates and the lidar ranges (``self._ranges``) scaled by ``R_SCALE``."""

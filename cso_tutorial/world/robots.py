@@ -151,7 +151,7 @@ class LidarSpec:
 
 #: The short-range paper's scanner: 180 degrees, 61 beams (3 degree spacing), 0.08 to 10 m,
 #: noiseless.
-SEED2_LIDAR = LidarSpec(
+PIONEER_LIDAR = LidarSpec(
     name="180deg 61-beam (short-range paper)",
     fov=np.pi,
     n_beams=61,
