@@ -95,7 +95,8 @@ def default_ppo() -> PPOConfig:
 
 def default_agent() -> CsoAgentConfig:
     """The trained agent: the CSO paper's GNN actor; the critic at a quarter of NeuralCoMapping's
-    channel widths (its convolutions are 10x cheaper on a CPU; the value head is unchanged)."""
+    channel widths except the last layer (16, 32, 32, 16, 16 against 64, 128, 128, 64, 16, so the
+    flattened size is the same; its convolutions are 10x cheaper on a CPU)."""
     return CsoAgentConfig(critic=CriticConfig(widths=(16, 32, 32, 16, 16)))
 
 

@@ -9,8 +9,8 @@ out-of-range rule):
   generated hospital layouts (:mod:`cso_tutorial.navigation.hospital`): goal polar coordinates
   plus 61 lidar ranges.
 * ``cso_tutorial/ShortRangeNavSimple-v0`` (:class:`ShortRangeNavSimpleEnv`): the paper's
-  simplified task (section III.C.2): an empty room, the goal about 3 m away, only the goal in the
-  observation.
+  simplified task (section III.C.2): an empty room, the goal about 3 m away (our reading: the
+  paper says "3 meters away from the obstacle"), only the goal in the observation.
 
 How an episode ends is an :class:`Outcome`, reported in ``info["outcome"]`` beside the boolean keys
 the evaluator reads (``success``, ``collision``, ``out_of_range``).
@@ -676,7 +676,8 @@ class ShortRangeNavEnv(ShortRangeNavBase):
 
 
 class ShortRangeNavSimpleEnv(ShortRangeNavBase):
-    """The paper's simplified task: reach a goal about 3 m away in an empty room, goal-only input.
+    """The paper's simplified task: reach a goal about 3 m away (our reading of the paper's "3
+    meters away from the obstacle") in an empty room, goal-only input.
 
     ## Description
 

@@ -7,8 +7,9 @@ that mode is what the exploration course uses.
 Two kinds of range sensor share :class:`LidarSpec` (both are cast as a planar fan of beams by
 :class:`~cso_tutorial.world.lidar.Lidar`): the scanning lidars (the LIMO's YDLIDAR X2L, the CSO
 paper's real robot) and the LIMO's ORBBEC Dabai depth camera seen as a 2D range fan
-(:data:`ORBBEC_DABAI`, :func:`depth_camera`; the paper's simulated experiments map from
-egocentric depth, as Active Neural SLAM and NeuralCoMapping do).
+(:data:`ORBBEC_DABAI`, :func:`depth_camera`; our stand-in for the sensor of the paper's
+simulated experiments, which its supplement does not name: Active Neural SLAM and
+NeuralCoMapping map from egocentric depth).
 """
 
 from __future__ import annotations
