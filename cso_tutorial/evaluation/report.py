@@ -268,11 +268,11 @@ def plot_trajectories(out: Path, rows: list[dict], path: Path, n_scenes: int = 3
         for ax, policy in zip(row_axes, TRAJECTORY_PAIR, strict=True):
             rr = have[(policy, *ep)]
             traj = np.load(out / "trajectories" / f"{row_key(rr)}.npy")
-            draw_floorplan(
-                plan,
-                ax,
-                f"{policy} on {scene}: coverage {float(rr['final_coverage']):.2f}, "
+            draw_floorplan(plan, ax)
+            ax.set_title(
+                f"{policy} on {scene}\ncoverage {float(rr['final_coverage']):.2f}, "
                 f"path {float(rr['path_m']):.0f} m",
+                fontsize=10,
             )
             ax.plot(traj[:, 0], traj[:, 1], color="tab:red", lw=0.9)
             ax.plot(*traj[0], "o", color="tab:green", ms=5)
