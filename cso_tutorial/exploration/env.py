@@ -82,6 +82,8 @@ NO_PROGRESS_M = 0.1
 NO_PROGRESS_M2 = 0.1
 #: Keys of ``info["local_curve"]``: one value per local step of the global step.
 CURVE_KEYS = ("step", "explored_m2", "coverage", "path_m", "x", "y")
+#: The rewards ``ExplorationConfig.reward`` may name (see the env's Rewards section).
+REWARDS = ("area", "time")
 #: The exploration regimes, the values of ``ExplorationConfig.sensor``: which range sensor maps.
 REGIMES = {
     "lidar": "the CSO paper's real robot: a 360-degree YDLIDAR X2L, 0.12 to 8 m",
@@ -155,6 +157,8 @@ class ExplorationConfig:
         area_reward_per_m2: Reward per m^2 of newly explored area (Active Neural SLAM: 0.02).
         path_cost_per_m: Reward subtracted per metre driven (0.01: one metre is worth the same
             as half a square metre of new map, so detours cost but never dominate).
+        reward: ``"area"`` (the two terms above) or ``"time"`` (-1 per ``K`` local steps), one
+            of :data:`REWARDS` (see the env's Rewards section).
         replan_every: The local policy recomputes its distance-to-goal field on the newest
             map every this many local steps (and whenever it reports being stuck).
         blacklist_radius_m: Frontier cells this close to a goal the robot gave up on (stuck,
@@ -193,8 +197,13 @@ class ExplorationConfig:
     random_start: bool = False
     look_around: bool | None = None
     local: LocalPolicyConfig = field(default_factory=LocalPolicyConfig)
+    reward: str = "area"
 
     def __post_init__(self) -> None:
+        if self.reward not in REWARDS:
+            raise ValueError(
+                f"ExplorationConfig.reward must be one of {', '.join(REWARDS)}, got {self.reward!r}"
+            )
         if self.sensor not in REGIMES:
             raise ValueError(
                 f"ExplorationConfig.sensor must be one of {', '.join(REGIMES)}, got {self.sensor!r}"
@@ -350,8 +359,14 @@ class ExplorationEnv(gym.Env):
 
     ## Rewards
 
-    Per global step: ``area_reward_per_m2 * (new explored m^2) - path_cost_per_m * (metres
-    driven)``; defaults 0.02 per m^2 (Active Neural SLAM) and 0.01 per m.
+    ``config.reward`` picks one of :data:`REWARDS`:
+
+    * ``"area"`` (default): per global step ``area_reward_per_m2 * (new explored m^2) -
+      path_cost_per_m * (metres driven)``; defaults 0.02 per m^2 (Active Neural SLAM) and
+      0.01 per m. It keeps paying after the coverage that the benchmark measures is reached;
+    * ``"time"``: ``-(local steps of the global step) / K``, -1 per ``K`` local steps until the
+      episode ends: its return is minus the time to the coverage goal in global steps (or to the
+      budget), which is what the evaluation measures (steps to a coverage level).
 
     ## Starting State
 
@@ -536,7 +551,7 @@ class ExplorationEnv(gym.Env):
         goal_xy = (float(dec.goal_xy[row, 0]), float(dec.goal_xy[row, 1]))
         goal_ij = (int(dec.goal_ij[row, 0]), int(dec.goal_ij[row, 1]))
         self.last_goal_xy = goal_xy
-        explored0, path0 = self.grid.explored_area_m2(), self.path_m
+        explored0, path0, steps0 = self.grid.explored_area_m2(), self.path_m, self.steps
         self.local.set_goal(goal_xy, dec.traversable)
         status, curve = self._drive_to_goal(goal_ij)
         new_m2 = self.grid.explored_area_m2() - explored0
@@ -546,12 +561,10 @@ class ExplorationEnv(gym.Env):
         pose = self.world.pose
         self.path_nodes.append((pose[0], pose[1]))
         cfg = self.config
-        reward = cfg.area_reward_per_m2 * new_m2 - cfg.path_cost_per_m * driven
         self.decision = self._decide()
         if cfg.looks_around and not self.decision.valid.any():
             self._spin_for_frontiers(curve)
-            new_m2 = self.grid.explored_area_m2() - explored0
-            reward = cfg.area_reward_per_m2 * new_m2 - cfg.path_cost_per_m * (self.path_m - path0)
+        reward = self._reward(explored0, path0, steps0)
         coverage = self.coverage()
         terminated = bool(coverage >= cfg.coverage_goal or not self.decision.valid.any())
         truncated = bool(not terminated and self.steps >= self.max_steps)
@@ -563,6 +576,15 @@ class ExplorationEnv(gym.Env):
             local_curve={k: np.asarray(v) for k, v in curve.items()},
         )
         return self._observation(), float(reward), terminated, truncated, info
+
+    def _reward(self, explored0: float, path0: float, steps0: int) -> float:
+        """The global step's reward (``config.reward``), from the explored area (m^2), path (m)
+        and local steps at its start."""
+        cfg = self.config
+        if cfg.reward == "time":
+            return -(self.steps - steps0) / cfg.local_steps
+        new_m2 = self.grid.explored_area_m2() - explored0
+        return cfg.area_reward_per_m2 * new_m2 - cfg.path_cost_per_m * (self.path_m - path0)
 
     @staticmethod
     def _check_action(action) -> int:
