@@ -308,16 +308,20 @@ def test_train_cso_takes_the_regime(tmp_path, monkeypatch):
     seen = {}
 
     def record(config, out, **kwargs):
-        seen["sensor"] = config.sensor
+        seen["sensor"], seen["reward"] = config.sensor, config.reward
         raise SystemExit(0)
 
     monkeypatch.setattr("cso_tutorial.commands.train_cso.train", record)
     with pytest.raises(SystemExit):
-        main(["train-cso", "--sensor", "depth", "--no-progress", "--out", str(tmp_path / "run")])
-    assert seen == {"sensor": "depth"}
+        main(["train-cso", "--sensor", "depth", "--reward", "time", "--no-progress",
+              "--out", str(tmp_path / "run")])  # fmt: skip
+    assert seen == {"sensor": "depth", "reward": "time"}
     assert train_module._make_env(50, False, False, "depth").config.sensor == "depth"
     stored = TrainConfig().to_dict()
-    del stored["sensor"]  # a config written before the regimes existed
-    assert TrainConfig.from_dict(stored).sensor == "lidar"
+    del stored["sensor"], stored["reward"]  # a config written before either existed
+    old = TrainConfig.from_dict(stored)
+    assert (old.sensor, old.reward) == ("lidar", "area")
+    env = train_module._make_env(50, False, False, "lidar", "time")
+    assert env.config.reward == "time"
     with pytest.raises(SystemExit):
         main(["train-cso", "--sensor", "sonar"])

@@ -13,7 +13,7 @@ import json
 from pathlib import Path
 
 from ..cso.train import TrainConfig, stored_config, train
-from ..exploration.env import REGIMES
+from ..exploration.env import REGIMES, REWARDS
 from ..files import check_output_dir
 from .provenance import command_line
 
@@ -34,6 +34,8 @@ def train_cso(args: argparse.Namespace) -> int:
         if args.val_every < 0:
             raise ValueError(f"--val-every must be >= 0, got {args.val_every}")
         config.val_every = args.val_every
+    if args.reward is not None:
+        config.reward = args.reward  # argparse checked it against REWARDS
     if args.sensor is not None:
         config.sensor = args.sensor  # argparse checked it against REGIMES
     if args.bc_policy is not None:
@@ -86,6 +88,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--sensor",
         choices=tuple(REGIMES),
         help="exploration regime of the training and validation episodes (default lidar)",
+    )
+    p.add_argument(
+        "--reward",
+        choices=REWARDS,
+        help="training reward (default area: explored m^2 minus path; time: -1 per K local "
+        "steps until the episode ends)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--command", help=argparse.SUPPRESS)

@@ -135,6 +135,9 @@ class TrainConfig:
     """validation scenes used (the first of each category in turn: small, middle, large...)"""
     val_max_local_steps: int = 600
     """local-step budget of a validation episode"""
+    reward: str = "area"
+    """the env's reward in training episodes, one of :data:`~cso_tutorial.exploration.env.REWARDS`
+    (``"area"``: explored area minus path; ``"time"``: -1 per K local steps until the end)"""
     sensor: str = "lidar"
     """the exploration regime of training and validation episodes, a key of
     :data:`~cso_tutorial.exploration.env.REGIMES` (a stored config without it was trained with
@@ -196,7 +199,11 @@ def validation_scenes(n: int) -> list[Scene]:
 
 
 def _make_env(
-    max_local_steps: int, random_start: bool, map_channels: bool = True, sensor: str = "lidar"
+    max_local_steps: int,
+    random_start: bool,
+    map_channels: bool = True,
+    sensor: str = "lidar",
+    reward: str = "area",
 ):
     from ..exploration.env import ExplorationEnv, make_config
 
@@ -205,6 +212,7 @@ def _make_env(
         random_start=random_start,
         map_channels=map_channels,
         sensor=sensor,
+        reward=reward,
     )
     return ExplorationEnv(plan=None, category="small", config=cfg)
 
@@ -718,7 +726,9 @@ def train(
         config, out, command or "", progress
     )
     config = run.config
-    env = _make_env(config.max_local_steps, config.random_start, sensor=config.sensor)
+    env = _make_env(
+        config.max_local_steps, config.random_start, sensor=config.sensor, reward=config.reward
+    )
     val_list = validation_scenes(config.val_scenes) if config.val_every else []
     if not resume:
         if val_list:
