@@ -11,6 +11,12 @@ frontier,
 then PPO improves on it. The teacher sees the same mask, so the target is always a valid
 frontier. Only the graph part of the observation is stored (no critic map), so a few thousand
 decisions fit in memory.
+
+Cloning a teacher's own episodes teaches the states the teacher visits, not those the learner
+will: :func:`collect_dagger` is one round of DAgger (Ross, Gordon and Bagnell, 2011): the learner
+drives (or, with probability ``beta`` per decision, the expert), and the expert labels every
+state visited; :func:`merge_demos` aggregates the rounds and :func:`behaviour_cloning` fits the
+union. A privileged expert (the oracle, which reads the ground truth) is bound to the env first.
 """
 
 from __future__ import annotations
@@ -49,6 +55,63 @@ def collect_demonstrations(
         if on_episode is not None:
             on_episode()
     return {k: torch.as_tensor(np.stack(v)) for k, v in records.items()}
+
+
+def collect_dagger(
+    env,
+    agent: CsoAgent,
+    expert,
+    plans_and_seeds: list[tuple],
+    beta: float = 0.0,
+    generator: torch.Generator | None = None,
+    deterministic: bool = False,
+    on_episode: Callable[[], None] | None = None,
+) -> dict[str, torch.Tensor]:
+    """One DAgger round: on each ``(plan, reset_seed)``, ``agent`` drives (each decision, with
+    probability ``beta``, the expert's choice is driven instead) and ``expert`` (a
+    :class:`~cso_tutorial.exploration.policies.GlobalPolicy`, bound to ``env`` when privileged)
+    labels every visited state.
+
+    Returns:
+        The labelled states, as :func:`collect_demonstrations` returns them (``actions``: the
+        expert's labels), plus ``driven``: the action taken at each state.
+    """
+    if not 0.0 <= beta <= 1.0:
+        raise ValueError(f"beta must be in [0, 1], got {beta!r}")
+    if getattr(expert, "privileged", False):
+        expert.bind(env)
+    records: dict[str, list] = {k: [] for k in (*GRAPH_KEYS, "actions", "driven")}
+    for plan, reset_seed in plans_and_seeds:
+        obs, info = env.reset(seed=reset_seed, options={"plan": plan})
+        expert.reset()
+        while np.asarray(obs["action_mask"]).any():
+            label = int(expert.select(obs, info))
+            use_expert = beta > 0.0 and float(torch.rand((), generator=generator)) < beta
+            graph = {k: obs[k] for k in GRAPH_KEYS}
+            action = (
+                label
+                if use_expert
+                else agent.act(graph, deterministic=deterministic, generator=generator)
+            )
+            for k in GRAPH_KEYS:
+                records[k].append(np.asarray(obs[k]))
+            records["actions"].append(label)
+            records["driven"].append(action)
+            obs, _, terminated, truncated, info = env.step(action)
+            if terminated or truncated:
+                break
+        if on_episode is not None:
+            on_episode()
+    return {k: torch.as_tensor(np.stack(v)) for k, v in records.items()}
+
+
+def merge_demos(*parts: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """The union of labelled datasets (DAgger's aggregation): every key the parts share,
+    concatenated along the decisions."""
+    if not parts:
+        raise ValueError("merge_demos needs at least one dataset")
+    keys = set.intersection(*(set(p) for p in parts))
+    return {k: torch.cat([p[k] for p in parts]) for k in sorted(keys)}
 
 
 def behaviour_cloning(
