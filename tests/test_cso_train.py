@@ -309,13 +309,14 @@ def test_train_cso_takes_the_regime(tmp_path, monkeypatch):
 
     def record(config, out, **kwargs):
         seen["sensor"], seen["reward"] = config.sensor, config.reward
+        seen["prior"] = config.agent.actor.prior
         raise SystemExit(0)
 
     monkeypatch.setattr("cso_tutorial.commands.train_cso.train", record)
     with pytest.raises(SystemExit):
-        main(["train-cso", "--sensor", "depth", "--reward", "time", "--no-progress",
-              "--out", str(tmp_path / "run")])  # fmt: skip
-    assert seen == {"sensor": "depth", "reward": "time"}
+        main(["train-cso", "--sensor", "depth", "--reward", "time", "--prior", "greedy-info",
+              "--no-progress", "--out", str(tmp_path / "run")])  # fmt: skip
+    assert seen == {"sensor": "depth", "reward": "time", "prior": "greedy-info"}
     assert train_module._make_env(50, False, False, "depth").config.sensor == "depth"
     stored = TrainConfig().to_dict()
     del stored["sensor"], stored["reward"]  # a config written before either existed

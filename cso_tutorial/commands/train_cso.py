@@ -12,6 +12,7 @@ import argparse
 import json
 from pathlib import Path
 
+from ..cso.prior import PRIORS
 from ..cso.train import TrainConfig, stored_config, train
 from ..exploration.env import REGIMES, REWARDS
 from ..files import check_output_dir
@@ -34,6 +35,8 @@ def train_cso(args: argparse.Namespace) -> int:
         if args.val_every < 0:
             raise ValueError(f"--val-every must be >= 0, got {args.val_every}")
         config.val_every = args.val_every
+    if args.prior is not None:
+        config.agent.actor.prior = None if args.prior == "none" else args.prior
     if args.reward is not None:
         config.reward = args.reward  # argparse checked it against REWARDS
     if args.sensor is not None:
@@ -88,6 +91,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--sensor",
         choices=tuple(REGIMES),
         help="exploration regime of the training and validation episodes (default lidar)",
+    )
+    p.add_argument(
+        "--prior",
+        choices=(*PRIORS, "none"),
+        help="a base policy the actor's scores are a residual on (greedy-info: the untrained "
+        "actor is exactly Greedy-Info; default none, the CSO paper's actor)",
     )
     p.add_argument(
         "--reward",
