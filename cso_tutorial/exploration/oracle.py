@@ -12,7 +12,7 @@ live env: the env's own decisions, local policy and sensor, without physics):
 2. continue with Greedy-Info until the coverage reaches ``target`` (default 0.95, the second
    threshold of the CSO paper's tables; once the live coverage is past it, the env's
    ``coverage_goal``), the episode ends, or ``horizon_steps`` local steps have passed (default
-   250, ten global steps);
+   150, six global steps);
 3. cost (``score``): ``"shortfall"`` (default), the coverage missing to the target summed over
    the local steps, ``sum_t max(target - c_t, 0)`` (coverage x steps; a rollout that ends short
    of the target pays its last shortfall for every step left to the horizon); ``"steps"``, the
@@ -36,8 +36,8 @@ as soon as its summed cost exceeds the best so far (branch and bound), so a deci
 pruning (``benchmarks/bench_oracle.py`` measures it).
 
 The defaults are what the shipped evaluation runs (``evaluate --policies oracle``): one sample,
-Greedy-Info's choice and its 3 nearest rivals, a 250-step horizon. A decision then costs about
-60 model decisions (``benchmarks/bench_oracle.py`` prints the time; the 29-scene evaluation
+Greedy-Info's choice and its 2 nearest rivals, a 150-step horizon. A decision then costs about
+a few dozen model decisions (``benchmarks/bench_oracle.py`` prints the time; the 29-scene evaluation
 from one start pose fits in an hour on 2 cores); more samples, all candidates and the whole
 episode as the horizon make a stronger, slower oracle. Whatever the setting, the oracle's gain
 over Greedy-Info is a lower bound on the room above it: its goal sequence is one that some
@@ -102,8 +102,8 @@ class OraclePolicy(GlobalPolicy):
     def __init__(
         self,
         target: float = 0.95,
-        horizon_steps: int | None = 250,
-        max_candidates: int | None = 4,
+        horizon_steps: int | None = 150,
+        max_candidates: int | None = 3,
         refresh_every: int | None = None,
         score: str = "shortfall",
         samples: int = 1,
