@@ -36,8 +36,8 @@ as soon as its summed cost exceeds the best so far (branch and bound), so a deci
 pruning (``benchmarks/bench_oracle.py`` measures it).
 
 The defaults are what the shipped evaluation runs (``evaluate --policies oracle``): one sample,
-Greedy-Info's choice and its 2 nearest rivals, a 150-step horizon. A decision then costs about
-a few dozen model decisions (``benchmarks/bench_oracle.py`` prints the time; the 29-scene evaluation
+Greedy-Info's choice and its 2 nearest rivals, a 150-step horizon. A decision then costs a few
+dozen model decisions (``benchmarks/bench_oracle.py`` prints the time; the 29-scene evaluation
 from one start pose fits in an hour on 2 cores); more samples, all candidates and the whole
 episode as the horizon make a stronger, slower oracle. Whatever the setting, the oracle's gain
 over Greedy-Info is a lower bound on the room above it: its goal sequence is one that some
