@@ -326,3 +326,21 @@ def test_train_cso_takes_the_regime(tmp_path, monkeypatch):
     assert env.config.reward == "time"
     with pytest.raises(SystemExit):
         main(["train-cso", "--sensor", "sonar"])
+
+
+def test_training_episodes_can_run_in_the_decision_model(tmp_path):
+    from cso_tutorial.exploration.decision_model import DecisionModel, ModelRolloutEnv
+
+    env = ModelRolloutEnv(train_module._make_env(60, False, False, "depth"))
+    plan = scene_for_episode(TrainConfig(), 0).floorplan()
+    obs, _ = env.reset(seed=3, options={"plan": plan})
+    assert isinstance(env.model, DecisionModel) and set(obs) >= {"nodes", "edges", "action_mask"}
+    obs, _, _, _, info = env.step(int(obs["action_mask"].argmax()))
+    assert obs["nodes"].shape == env.env.observation_space["nodes"].shape
+    assert info["global_steps"] == 1 and env.env.global_steps == 0  # the pymunk env is left alone
+    with pytest.raises(ValueError, match="TrainConfig.rollouts must be one of env, model"):
+        TrainConfig(rollouts="gpu")
+    with pytest.raises(ValueError, match="TrainConfig.reward must be one of area, time"):
+        TrainConfig(reward="speed")
+    with pytest.raises(ValueError, match="ModelRolloutEnv needs an ExplorationEnv"):
+        ModelRolloutEnv(object())

@@ -35,6 +35,8 @@ def train_cso(args: argparse.Namespace) -> int:
         if args.val_every < 0:
             raise ValueError(f"--val-every must be >= 0, got {args.val_every}")
         config.val_every = args.val_every
+    if args.rollouts is not None:
+        config.rollouts = args.rollouts
     if args.prior is not None:
         config.agent.actor.prior = None if args.prior == "none" else args.prior
     if args.reward is not None:
@@ -91,6 +93,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--sensor",
         choices=tuple(REGIMES),
         help="exploration regime of the training and validation episodes (default lidar)",
+    )
+    p.add_argument(
+        "--rollouts",
+        choices=("env", "model"),
+        help="where training episodes run: env (pymunk, default) or model (the decision-level "
+        "model: no physics; validation stays in the env)",
     )
     p.add_argument(
         "--prior",

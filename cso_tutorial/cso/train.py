@@ -100,6 +100,10 @@ def default_agent() -> CsoAgentConfig:
     return CsoAgentConfig(critic=CriticConfig(widths=(16, 32, 32, 16, 16)))
 
 
+#: Where training episodes may run (``TrainConfig.rollouts``).
+ROLLOUTS = ("env", "model")
+
+
 @dataclass
 class TrainConfig:
     """Settings of a ``train-cso`` run."""
@@ -135,6 +139,10 @@ class TrainConfig:
     """validation scenes used (the first of each category in turn: small, middle, large...)"""
     val_max_local_steps: int = 600
     """local-step budget of a validation episode"""
+    rollouts: str = "env"
+    """where training episodes run: ``"env"`` (the pymunk env) or ``"model"`` (a decision-level
+    model of it, :class:`~cso_tutorial.exploration.decision_model.ModelRolloutEnv`: no physics;
+    validation always runs in the pymunk env)"""
     reward: str = "area"
     """the env's reward in training episodes, one of :data:`~cso_tutorial.exploration.env.REWARDS`
     (``"area"``: explored area minus path; ``"time"``: -1 per K local steps until the end)"""
@@ -146,6 +154,20 @@ class TrainConfig:
     """PPO hyperparameters"""
     agent: CsoAgentConfig = field(default_factory=default_agent)
     """network sizes"""
+
+    def __post_init__(self) -> None:
+        from ..exploration.env import REGIMES, REWARDS
+
+        for name, allowed in (
+            ("rollouts", ROLLOUTS),
+            ("reward", REWARDS),
+            ("sensor", tuple(REGIMES)),
+        ):
+            if getattr(self, name) not in allowed:
+                raise ValueError(
+                    f"TrainConfig.{name} must be one of {', '.join(allowed)}, "
+                    f"got {getattr(self, name)!r}"
+                )
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -729,6 +751,10 @@ def train(
     env = _make_env(
         config.max_local_steps, config.random_start, sensor=config.sensor, reward=config.reward
     )
+    if config.rollouts == "model":
+        from ..exploration.decision_model import ModelRolloutEnv
+
+        env = ModelRolloutEnv(env)
     val_list = validation_scenes(config.val_scenes) if config.val_every else []
     if not resume:
         if val_list:

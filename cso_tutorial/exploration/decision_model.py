@@ -317,6 +317,44 @@ class DecisionModel(ExplorationEnv):
         return self._trav
 
 
+class ModelRolloutEnv:
+    """An exploration env for training rollouts whose episodes run in a :class:`DecisionModel`.
+
+    ``reset`` resets the pymunk env (the start pose, the first scan and decision, exactly as an
+    episode of the env begins) and builds a model of it with the full observation; ``step`` is the
+    model's, so every later decision runs without physics (and with a traversable map every
+    ``refresh_every`` local steps). Evaluation stays in the pymunk env; this is only a faster
+    source of experience (ARiADNE's training env goes further and teleports the robot).
+
+    Args:
+        env: The pymunk :class:`~.env.ExplorationEnv` that starts each episode.
+        refresh_every: Passed to :meth:`DecisionModel.from_env`.
+    """
+
+    def __init__(self, env: ExplorationEnv, refresh_every: int | None = None) -> None:
+        if not isinstance(env, ExplorationEnv) or isinstance(env, DecisionModel):
+            raise ValueError(f"ModelRolloutEnv needs an ExplorationEnv, got {type(env).__name__}")
+        self.env = env
+        self.refresh_every = refresh_every
+        self.model: DecisionModel | None = None
+
+    @property
+    def config(self):
+        return self.env.config
+
+    def reset(self, *, seed=None, options=None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        self.model = DecisionModel.from_env(
+            self.env, refresh_every=self.refresh_every, full_observation=True
+        )
+        return obs, info
+
+    def step(self, action):
+        if self.model is None:
+            raise ValueError("ModelRolloutEnv.step called before reset")
+        return self.model.step(action)
+
+
 def _sensor(env: ExplorationEnv) -> Lidar:
     """The env's range sensor (spec and mount), as a fresh :class:`Lidar`."""
     lidar = getattr(env.world, "lidar", None)
@@ -335,4 +373,4 @@ def _private(decision: Decision) -> Decision:
     return other
 
 
-__all__ = ["MAX_SUBSTEP_M", "DecisionModel", "KinematicWorld"]
+__all__ = ["MAX_SUBSTEP_M", "DecisionModel", "KinematicWorld", "ModelRolloutEnv"]
