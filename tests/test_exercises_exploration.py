@@ -10,33 +10,16 @@ package, and each notebook commits stubs, not answers.
 from __future__ import annotations
 
 import ast
-import importlib.util
 import inspect
 import json
 import textwrap
-from pathlib import Path
 
 import numpy as np
 import pytest
+from solution_files import ROOT, load_solution, stub
 
 from cso_tutorial.evaluation import exercises as eval_ex
 from cso_tutorial.exploration import exercises as expl_ex
-
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def load_solution(stem: str):
-    """The module ``solutions/<stem>.py`` (its name starts with digits: load it by path)."""
-    spec = importlib.util.spec_from_file_location(
-        f"solution_{stem}", ROOT / "solutions" / f"{stem}.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def stub(*args):
-    raise NotImplementedError
 
 
 def raises_value_error(*args):

@@ -7,21 +7,19 @@ of the package, and the package exports no answer.
 
 from __future__ import annotations
 
-import importlib.util
 import inspect
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy import ndimage
+from solution_files import load_solution, stub
 
 from cso_tutorial.mapping import exercises as mapping_ex
 from cso_tutorial.planning import exercises as planning_ex
 from cso_tutorial.planning import traversable_map
 from cso_tutorial.world import exercises as world_ex
 
-SOLUTIONS = Path(__file__).resolve().parents[1] / "solutions"
 STEMS = {
     "01": "01_world_robots_lidar",
     "02": "02_occupancy_mapping",
@@ -32,19 +30,7 @@ MODULES = {"01": world_ex, "02": mapping_ex, "03": mapping_ex, "04": planning_ex
 FREE, OCCUPIED, UNKNOWN = 0, 1, -1
 
 
-def load_solution(key: str):
-    path = SOLUTIONS / f"{STEMS[key]}.py"
-    spec = importlib.util.spec_from_file_location(f"solution_{key}", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-SOL = {key: load_solution(key) for key in STEMS}
-
-
-def stub(*args):
-    raise NotImplementedError
+SOL = {key: load_solution(stem) for key, stem in STEMS.items()}
 
 
 # --------------------------------------------------------------------- wrong answers, by hand

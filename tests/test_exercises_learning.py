@@ -8,32 +8,15 @@ the package, and each notebook commits stubs, not answers.
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
+from solution_files import ROOT, load_solution, stub
 
 from cso_tutorial.cso import exercises as cso_ex
 from cso_tutorial.navigation import exercises as nav_ex
-
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def load_solution(stem: str):
-    """The module ``solutions/<stem>.py`` (its name starts with digits: load it by path)."""
-    spec = importlib.util.spec_from_file_location(
-        f"solution_{stem}", ROOT / "solutions" / f"{stem}.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def stub(*args):
-    raise NotImplementedError
 
 
 # ---------------------------------------------------------------- hand-written wrong answers

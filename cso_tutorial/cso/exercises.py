@@ -15,32 +15,16 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Callable, Iterator
-from typing import Any
 
 import numpy as np
 import torch
 from torch import nn
 from torch.nn import functional as F
 
-from ..checking import attempt, not_attempted, passed
+from ..checking import NotAttempted, call_case, not_attempted, passed
 from ..exploration.observation import UNREACHABLE_M, valid_distance_mask
 from .masks import MaskedCategorical
 from .ppo import PPOConfig, compute_gae, make_optimizer, ppo_update
-
-
-class _NotAttempted(Exception):
-    """The reader's function still raises ``NotImplementedError``."""
-
-
-def _call(fn: Callable, case: str, *args: Any) -> Any:
-    """``fn(*args)``; a stub raises :class:`_NotAttempted`, any other exception fails the case."""
-    try:
-        ok, got = attempt(fn, *args)
-    except Exception as err:
-        raise AssertionError(f"{case}: your function raised {type(err).__name__}: {err}") from err
-    if not ok:
-        raise _NotAttempted
-    return got
 
 
 def _fmt(x: np.ndarray, digits: int = 3) -> list:
@@ -79,13 +63,13 @@ def check_valid_distance_mask(fn: Callable[[np.ndarray, float], np.ndarray], n: 
         for d, delta, why in cases:
             case = f"distances {_fmt(d, 2)} m, delta {delta:.2f} m ({why})"
             want = valid_distance_mask(d, delta)
-            got = np.asarray(_call(fn, case, d.copy(), delta))
+            got = np.asarray(call_case(fn, case, d.copy(), delta))
             assert got.shape == want.shape, f"{case}: shape {got.shape}, want {want.shape}"
             got = got.astype(bool)
             assert (got == want).all(), (
                 f"{case}: got {got.astype(int).tolist()}, want {want.astype(int).tolist()}"
             )
-    except _NotAttempted:
+    except NotAttempted:
         return not_attempted(name)
     return passed(name, len(cases))
 
@@ -118,13 +102,13 @@ def check_masked_softmax(fn: Callable[[np.ndarray, np.ndarray], np.ndarray], n: 
             case = f"logits {_fmt(logits, 2)}, mask {mask.astype(int).tolist()} ({why})"
             want = MaskedCategorical(torch.tensor(logits), torch.tensor(mask)).probs.numpy()
             with np.errstate(all="ignore"):
-                got = np.asarray(_call(fn, case, logits.copy(), mask.copy()), dtype=float)
+                got = np.asarray(call_case(fn, case, logits.copy(), mask.copy()), dtype=float)
             assert got.shape == want.shape, f"{case}: shape {got.shape}, want {want.shape}"
             assert (got[~mask] == 0).all(), f"{case}: invalid entries must be exactly 0, got {got}"
             assert np.allclose(got, want, atol=1e-9), (
                 f"{case}: got {_fmt(got, 4)}, want {_fmt(want, 4)}"
             )
-    except _NotAttempted:
+    except NotAttempted:
         return not_attempted(name)
     return passed(name, len(cases))
 
@@ -145,10 +129,10 @@ def check_conv_output_side(fn: Callable[[int, int, int, int], int]) -> str:
                         x, w = torch.zeros(1, 1, side, side), torch.zeros(1, 1, kernel, kernel)
                         want = F.conv2d(x, w, stride=stride, padding=padding).shape[-1]
                         case = f"side {side}, kernel {kernel}, stride {stride}, padding {padding}"
-                        got = _call(fn, case, side, kernel, stride, padding)
+                        got = call_case(fn, case, side, kernel, stride, padding)
                         assert got == want, f"{case}: got {got!r}, want {want}"
                         cases += 1
-    except _NotAttempted:
+    except NotAttempted:
         return not_attempted(name)
     return passed(name, cases)
 
@@ -184,7 +168,7 @@ def check_masked_attention(
             case = f"N={len(q)}, d={q.shape[1]}, node mask {mask.astype(int).tolist()}"
             want = _attention_weights(q, k, mask)
             with np.errstate(all="ignore"):
-                got = np.asarray(_call(fn, case, q.copy(), k.copy(), mask.copy()), dtype=float)
+                got = np.asarray(call_case(fn, case, q.copy(), k.copy(), mask.copy()), dtype=float)
             assert got.shape == want.shape, f"{case}: shape {got.shape}, want {want.shape}"
             assert (got[:, ~mask] == 0).all(), f"{case}: padded keys j must get weight exactly 0"
             bad = np.argwhere(~np.isclose(got, want, atol=1e-9))
@@ -192,7 +176,7 @@ def check_masked_attention(
                 f"{case}: row {bad[0][0]}: got {_fmt(got[bad[0][0]], 4)}, "
                 f"want {_fmt(want[bad[0][0]], 4)}"
             )
-    except _NotAttempted:
+    except NotAttempted:
         return not_attempted(name)
     return passed(name, len(cases))
 
@@ -262,14 +246,14 @@ def check_gae(fn: Callable[..., np.ndarray], n: int = 100) -> str:
             )
             want = want[:, 0].numpy()
             got = np.asarray(
-                _call(fn, case, r.copy(), v.copy(), dones.copy(), nv, gamma, lam), dtype=float
+                call_case(fn, case, r.copy(), v.copy(), dones.copy(), nv, gamma, lam), dtype=float
             )
             assert got.shape == want.shape, f"{case}: shape {got.shape}, want {want.shape}"
             bad = np.flatnonzero(~np.isclose(got, want, atol=1e-8))
             assert not len(bad), (
                 f"{case}: first wrong step t={bad[0]}: got {_fmt(got, 4)}, want {_fmt(want, 4)}"
             )
-    except _NotAttempted:
+    except NotAttempted:
         return not_attempted(name)
     return passed(name, len(cases))
 
@@ -352,7 +336,7 @@ def check_clipped_surrogate(
             if len(ratio) <= 4:
                 case += f", ratios {_fmt(ratio)}, advantages {_fmt(adv)}"
             want = _library_policy_loss(ratio, adv, eps)
-            got = _call(fn, case, ratio.copy(), adv.copy(), eps)
+            got = call_case(fn, case, ratio.copy(), adv.copy(), eps)
             got_f = (
                 float(np.asarray(got, dtype=float).reshape(-1)[0]) if np.size(got) == 1 else None
             )
@@ -360,6 +344,6 @@ def check_clipped_surrogate(
             assert np.isclose(got_f, want, rtol=1e-9, atol=1e-10), (
                 f"{case}: got {got_f:.6f}, want {want:.6f}"
             )
-    except _NotAttempted:
+    except NotAttempted:
         return not_attempted(name)
     return passed(name, len(cases))

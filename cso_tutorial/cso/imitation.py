@@ -35,31 +35,20 @@ def collect_demonstrations(
     env, teacher, plans_and_seeds: list[tuple], on_episode: Callable[[], None] | None = None
 ) -> dict[str, torch.Tensor]:
     """Run ``teacher`` (a :class:`~cso_tutorial.exploration.policies.GlobalPolicy`) on each
-    ``(plan, reset_seed)`` and record every decision.
+    ``(plan, reset_seed)`` and record every decision: :func:`collect_dagger` with the expert
+    driving every decision.
 
     Returns:
         ``{"nodes", "node_mask", "edges", "action_mask", "actions"}`` stacked over decisions.
     """
-    records: dict[str, list] = {k: [] for k in (*GRAPH_KEYS, "actions")}
-    for plan, reset_seed in plans_and_seeds:
-        obs, info = env.reset(seed=reset_seed, options={"plan": plan})
-        teacher.reset()
-        while np.asarray(obs["action_mask"]).any():
-            action, _ = teacher.act(obs, info)
-            for k in GRAPH_KEYS:
-                records[k].append(np.asarray(obs[k]))
-            records["actions"].append(action)
-            obs, _, terminated, truncated, info = env.step(action)
-            if terminated or truncated:
-                break
-        if on_episode is not None:
-            on_episode()
-    return {k: torch.as_tensor(np.stack(v)) for k, v in records.items()}
+    demos = collect_dagger(env, None, teacher, plans_and_seeds, beta=1.0, on_episode=on_episode)
+    del demos["driven"]
+    return demos
 
 
 def collect_dagger(
     env,
-    agent: CsoAgent,
+    agent: CsoAgent | None,
     expert,
     plans_and_seeds: list[tuple],
     beta: float = 0.0,
@@ -68,7 +57,8 @@ def collect_dagger(
     on_episode: Callable[[], None] | None = None,
 ) -> dict[str, torch.Tensor]:
     """One DAgger round: on each ``(plan, reset_seed)``, ``agent`` drives (each decision, with
-    probability ``beta``, the expert's choice is driven instead) and ``expert`` (a
+    probability ``beta``, the expert's choice is driven instead; with ``beta = 1`` always, and
+    ``agent`` may be None) and ``expert`` (a
     :class:`~cso_tutorial.exploration.policies.GlobalPolicy`, bound to ``env`` when privileged)
     labels every visited state.
 
@@ -86,7 +76,9 @@ def collect_dagger(
         expert.reset()
         while np.asarray(obs["action_mask"]).any():
             label = int(expert.select(obs, info))
-            use_expert = beta > 0.0 and float(torch.rand((), generator=generator)) < beta
+            use_expert = beta >= 1.0 or (
+                beta > 0.0 and float(torch.rand((), generator=generator)) < beta
+            )
             graph = {k: obs[k] for k in GRAPH_KEYS}
             action = (
                 label

@@ -20,27 +20,18 @@ from typing import Any
 
 import numpy as np
 
-from ..checking import attempt, not_attempted, passed
+from ..checking import NotAttempted, call_case, not_attempted, passed
 from ..world.floorplan import SIZE_CATEGORIES, size_category
 from .compare import early_late
 from .report import mean_curves, planning_table
 
 
-class _NotAttempted(Exception):
-    """The reader's function still raises ``NotImplementedError``."""
-
-
 def _call(fn: Callable, case: str, *args: Any) -> Any:
-    """``fn(*args)``; a stub raises :class:`_NotAttempted`, any other exception fails the case."""
-    try:
-        with np.errstate(all="ignore"), warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)  # e.g. the mean of an empty slice
-            ok, got = attempt(fn, *args)
-    except Exception as err:
-        raise AssertionError(f"{case}: your function raised {type(err).__name__}: {err}") from err
-    if not ok:
-        raise _NotAttempted
-    return got
+    """:func:`~cso_tutorial.checking.call_case` with numpy's and Python's runtime warnings
+    silenced (e.g. the mean of an empty slice)."""
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return call_case(fn, case, *args)
 
 
 def _fmt(x: Any, digits: int = 4) -> list:
@@ -82,7 +73,7 @@ def check_size_category(fn: Callable[[float], str], n: int = 300) -> str:
             else:
                 hint = "see the bounds in the text"
             raise AssertionError(f"{case}: got {got!r}, want {want!r}; {hint}")
-    except _NotAttempted:
+    except NotAttempted:
         return not_attempted(name)
     return passed(name, len(areas))
 
@@ -154,7 +145,7 @@ def check_early_late_gap(
                 f"{'s' if k > 1 else ''} here, the early one from step 0, the late one up to "
                 "step H, and the gap is cov_a - cov_b"
             )
-    except _NotAttempted:
+    except NotAttempted:
         return not_attempted(name)
     return passed(name, len(cases))
 
@@ -223,7 +214,7 @@ def check_mean_curve(
                     f"{case}: at step {int(grid[i])} got {m[i]:.6g}, want {want[i]:.6g} (the mean "
                     f"over all {len(covs)} episodes); {hint}"
                 )
-    except _NotAttempted:
+    except NotAttempted:
         return not_attempted(name)
     return passed(name, len(cases))
 
@@ -259,6 +250,6 @@ def check_pooled_planning_ms(fn: Callable[[np.ndarray, np.ndarray], float], n: i
                 f"{case}: got {float(arr):.4f}, want {want['mean_ms']} ms; it is the mean over "
                 "every decision of the policy, so an episode with more decisions counts more"
             )
-    except _NotAttempted:
+    except NotAttempted:
         return not_attempted(name)
     return passed(name, len(cases))

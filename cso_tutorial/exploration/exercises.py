@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from ..checking import attempt, not_attempted, passed
+from ..checking import NotAttempted, call_case, not_attempted, passed
 from .env import ExplorationConfig
 from .metrics import EpisodeResult, Termination
 from .observation import valid_distance_mask
@@ -27,21 +27,6 @@ from .policies import GlobalPolicy, GreedyDistPolicy, GreedyInfoPolicy
 
 #: Distances at most this far above the nearest valid one are tied (``dist_tol_m``).
 TIE_M = 0.05
-
-
-class _NotAttempted(Exception):
-    """The reader's function still raises ``NotImplementedError``."""
-
-
-def _call(fn: Callable, case: str, *args: Any) -> Any:
-    """``fn(*args)``; a stub raises :class:`_NotAttempted`, any other exception fails the case."""
-    try:
-        ok, got = attempt(fn, *args)
-    except Exception as err:
-        raise AssertionError(f"{case}: your function raised {type(err).__name__}: {err}") from err
-    if not ok:
-        raise _NotAttempted
-    return got
 
 
 def _fmt(x: np.ndarray, digits: int = 3) -> list:
@@ -151,12 +136,12 @@ def _check_greedy(fn: Callable, policy: GlobalPolicy, name: str, n: int) -> str:
                 "frontier_info": np.pad(info, (0, f - len(d))),
             }
             want = policy.select(obs, inf)
-            got = _call(fn, case, d.copy(), info.copy(), mask.copy())
+            got = call_case(fn, case, d.copy(), info.copy(), mask.copy())
             assert _is_row(got) and int(got) == want, (
                 f"{case}: got row {got!r}, want row {want}; "
                 f"{_greedy_hint(policy, d, info, mask, got, want)}"
             )
-    except _NotAttempted:
+    except NotAttempted:
         return not_attempted(name)
     return passed(name, len(cases))
 
@@ -213,7 +198,7 @@ def check_steps_to(fn: Callable[[np.ndarray, np.ndarray, float], int | None], n:
             z = np.zeros(0)
             r = EpisodeResult("p", "m", step, cov, cov, cov, z, z, z, 0.0, Termination.COVERAGE)
             want = r.steps_to(thr)
-            got = _call(fn, case, step.copy(), cov.copy(), thr)
+            got = call_case(fn, case, step.copy(), cov.copy(), thr)
             if want is None:
                 hint = "the curve never reaches the threshold: the answer is None"
                 assert got is None, f"{case}: got {got!r}, want None; {hint}"
@@ -223,7 +208,7 @@ def check_steps_to(fn: Callable[[np.ndarray, np.ndarray, float], int | None], n:
                 "coverage equal to it counts), given as a value of `step`, not an index"
             )
             assert _is_row(got) and int(got) == want, f"{case}: got {got!r}, want {want}; {hint}"
-    except _NotAttempted:
+    except NotAttempted:
         return not_attempted(name)
     return passed(name, len(cases))
 
@@ -242,7 +227,7 @@ def check_reward(fn: Callable[[float, float], float], n: int = 100) -> str:
         for a, m in cases:
             case = f"{a:.3f} m^2 newly explored, {m:.3f} m driven"
             want = cfg.area_reward_per_m2 * a - cfg.path_cost_per_m * m
-            got = _call(fn, case, a, m)
+            got = call_case(fn, case, a, m)
             assert isinstance(got, int | float | np.integer | np.floating), (
                 f"{case}: got {got!r}, want a number"
             )
@@ -251,6 +236,6 @@ def check_reward(fn: Callable[[float, float], float], n: int = 100) -> str:
                 f"ExplorationConfig.area_reward_per_m2 per m^2, driving costs "
                 f"ExplorationConfig.path_cost_per_m per metre"
             )
-    except _NotAttempted:
+    except NotAttempted:
         return not_attempted(name)
     return passed(name, len(cases))

@@ -14,11 +14,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 
-from ..checking import attempt, not_attempted, passed
+from ..checking import as_number, not_attempted, passed, run_case
 from ..world.floorplan import FREE, OCCUPIED, UNKNOWN, FloorPlan
 from ..world.generate import generate_floorplan
 from ..world.lidar import LidarScan
@@ -26,25 +25,6 @@ from .entropy import cell_entropy, frontier_entropy
 from .frontiers import frontier_mask
 from .occupancy import OccupancyGrid
 
-
-def _run(name: str, fn: Callable, case: str, *args: Any) -> tuple[bool, Any]:
-    """:func:`attempt`, with any error of the reader's code turned into a failed case."""
-    try:
-        return attempt(fn, *args)
-    except Exception as err:  # the reader's function crashed on this case
-        raise AssertionError(f"{name}: {case}: your function raised {err!r}") from err
-
-
-def _number(name: str, case: str, value: Any) -> float:
-    """The reader's result as a float, or a failed case saying what came back instead."""
-    try:
-        return float(value)
-    except (TypeError, ValueError) as err:
-        raise AssertionError(f"{name}: {case}: expected a number, got {value!r}") from err
-
-
-# ------------------------------------------------------------------------------ notebook 02
-#: Log-odds the update exercise starts from: inside the clamps, on them, and near them.
 LOG_ODDS_CASES = (0.0, -0.3, 1.0, -1.5, -2.0, 0.4, 2.0, 3.0, 3.5)
 
 
@@ -68,7 +48,7 @@ def check_log_odds_update(fn: Callable[[float, bool], float]) -> str:
         expected = float(grid.log_odds[0, 2])
         what = "a hit (the beam ends in the cell)" if hit else "a pass (the beam crosses the cell)"
         case = f"l = {lo}, {what}"
-        ok, got = _run(name, fn, case, lo, hit)
+        ok, got = run_case(name, fn, case, lo, hit)
         if not ok:
             return not_attempted(name)
         unclamped = lo + (ref.l_occ if hit else ref.l_free)
@@ -82,7 +62,7 @@ def check_log_odds_update(fn: Callable[[float, bool], float]) -> str:
                 "the observation adds the inverse sensor model's log-odds: logit(0.9) for a "
                 "hit, logit(0.3) for a pass (unrounded)"
             )
-        got = _number(name, case, got)
+        got = as_number(name, case, got)
         assert np.isclose(got, expected, atol=1e-4), (
             f"{name}: {case}: expected {expected:.4f}, got {got}; {why}"
         )
@@ -94,7 +74,7 @@ def check_probability(fn: Callable[[np.ndarray], np.ndarray]) -> str:
     name = "check_probability"
     grid = OccupancyGrid((3, 5))
     grid.log_odds[...] = np.linspace(-4.0, 4.0, 15).reshape(3, 5)  # holds l = 0
-    ok, got = _run(name, fn, "log-odds -4 .. 4 in a 3 x 5 array", grid.log_odds.copy())
+    ok, got = run_case(name, fn, "log-odds -4 .. 4 in a 3 x 5 array", grid.log_odds.copy())
     if not ok:
         return not_attempted(name)
     got = np.asarray(got, dtype=float)
@@ -148,10 +128,10 @@ def check_coverage(
     ]
     for label, case_grid in cases:
         known, want = case_grid.known, case_grid.coverage(plan)
-        ok, got = _run(name, fn, label, known.copy(), explorable.copy())
+        ok, got = run_case(name, fn, label, known.copy(), explorable.copy())
         if not ok:
             return not_attempted(name)
-        got = _number(name, label, got)
+        got = as_number(name, label, got)
         assert np.isclose(got, want, atol=1e-9), (
             f"{name}: {label}: expected {want:.4f}, got {got}; coverage is the share of the "
             "explorable cells that are known (known cells outside the explorable region do not "
@@ -165,7 +145,7 @@ def check_cell_entropy(fn: Callable[[np.ndarray], np.ndarray]) -> str:
     """Exercise 03.1: ``fn(p)`` returns the binary entropy in bits (0 at p = 0 and 1)."""
     name = "check_cell_entropy"
     p = np.array([0.0, 0.1, 0.25, 0.5, 0.75, 0.9, 1.0, 1e-9])
-    ok, got = _run(name, fn, f"p = {p.tolist()}", p.copy())
+    ok, got = run_case(name, fn, f"p = {p.tolist()}", p.copy())
     if not ok:
         return not_attempted(name)
     got = np.asarray(got, dtype=float)
@@ -268,7 +248,7 @@ def check_frontier_cells(fn: Callable[[np.ndarray, float], np.ndarray]) -> str:
         want = frontier_mask(grid, obstacle_dilation_m=clearance)
         label = f"grid {rows}" if rows else f"random {states.shape[0]} x {states.shape[1]} map"
         case = f"{label}, clearance {clearance} cells"
-        ok, got = _run(name, fn, case, states.copy(), clearance)
+        ok, got = run_case(name, fn, case, states.copy(), clearance)
         if not ok:
             return not_attempted(name)
         got = np.asarray(got)
@@ -304,10 +284,10 @@ def check_unknown_disc_entropy(fn: Callable[[float], float], resolution: float =
     for r in radii:
         grid = OccupancyGrid((200, 200), resolution)
         measured = float(frontier_entropy(grid, np.array([[100, 100]]), r)[0])
-        ok, got = _run(name, fn, f"r_info = {r} m", r)
+        ok, got = run_case(name, fn, f"r_info = {r} m", r)
         if not ok:
             return not_attempted(name)
-        got = _number(name, f"r_info = {r} m", got)
+        got = as_number(name, f"r_info = {r} m", got)
         exact = abs(got - measured) <= 1e-9 * measured
         area = math.pi * r * r
         assert exact or abs(got - area) <= 0.005 * area, (

@@ -14,11 +14,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 
-from ..checking import attempt, not_attempted, passed
+from ..checking import NotAttempted, call_case, not_attempted, passed
 from .envs import (
     COLLISION_RANGE,
     R_SCALE,
@@ -27,21 +26,6 @@ from .envs import (
     denormalise_action,
     goal_range_bearing,
 )
-
-
-class _NotAttempted(Exception):
-    """The reader's function still raises ``NotImplementedError``."""
-
-
-def _call(fn: Callable, case: str, *args: Any) -> Any:
-    """``fn(*args)``; a stub raises :class:`_NotAttempted`, any other exception fails the case."""
-    try:
-        ok, got = attempt(fn, *args)
-    except Exception as err:
-        raise AssertionError(f"{case}: your function raised {type(err).__name__}: {err}") from err
-    if not ok:
-        raise _NotAttempted
-    return got
 
 
 class _Rules:
@@ -80,13 +64,13 @@ def check_denormalise(fn: Callable[[np.ndarray], tuple[float, float]], n: int = 
         for a in actions:
             case = f"action {a.tolist()}"
             want = denormalise_action(a)
-            got = _call(fn, case, a.copy())
+            got = call_case(fn, case, a.copy())
             assert np.shape(got) == (2,), f"{case}: want two numbers (v, w), got {got!r}"
             assert np.allclose(np.asarray(got, dtype=float), want, atol=1e-6), (
                 f"{case}: got (v, w) = {np.round(np.asarray(got, float), 4).tolist()}, "
                 f"want {np.round(want, 4).tolist()}"
             )
-    except _NotAttempted:
+    except NotAttempted:
         return not_attempted(name)
     return passed(name, len(actions))
 
@@ -114,13 +98,13 @@ def check_goal_polar(fn: Callable[[tuple, tuple], tuple[float, float]], n: int =
             case = f"pose {np.round(pose, 3).tolist()}, goal {np.round(goal, 3).tolist()} ({why})"
             r, bearing = goal_range_bearing(pose, goal)
             want = (r / R_SCALE, bearing / math.pi)
-            got = _call(fn, case, pose, goal)
+            got = call_case(fn, case, pose, goal)
             assert np.shape(got) == (2,), f"{case}: want two numbers, got {got!r}"
             assert np.allclose(np.asarray(got, dtype=float), want, atol=1e-6), (
                 f"{case}: got {np.round(np.asarray(got, float), 4).tolist()}, "
                 f"want {np.round(want, 4).tolist()}"
             )
-    except _NotAttempted:
+    except NotAttempted:
         return not_attempted(name)
     return passed(name, len(cases))
 
@@ -142,12 +126,12 @@ def check_sparse_reward(fn: Callable[[float, float, bool], tuple[float, bool]]) 
             case = f"distance {d} m, min range {m} m, contact {c}"
             outcome, reward = rules.step(d, m, c)
             want = (reward, outcome.terminated)
-            got = _call(fn, case, d, m, c)
+            got = call_case(fn, case, d, m, c)
             assert np.shape(got) == (2,), f"{case}: want (reward, terminated), got {got!r}"
             assert (float(got[0]), bool(got[1])) == want, (
                 f"{case}: got {tuple(got)}, want {want} (the env's outcome: {outcome.value})"
             )
-    except _NotAttempted:
+    except NotAttempted:
         return not_attempted(name)
     return passed(name, len(cases))
 
@@ -187,10 +171,10 @@ def check_shaped_return(fn: Callable[[np.ndarray, float], float], n: int = 100) 
             shown = np.round(d, 2).tolist() if len(d) <= 5 else f"{np.round(d[:4], 2).tolist()}..."
             case = f"{len(d)} distances {shown}, terminal {term:+.0f} ({why})"
             want = _env_shaped_return(d, term)
-            got = _call(fn, case, d.copy(), term)
+            got = call_case(fn, case, d.copy(), term)
             assert np.size(got) == 1, f"{case}: want one number, got {got!r}"
             got = float(np.asarray(got, dtype=float).reshape(-1)[0])
             assert np.isclose(got, want, atol=1e-9), f"{case}: got {got:.6f}, want {want:.6f}"
-    except _NotAttempted:
+    except NotAttempted:
         return not_attempted(name)
     return passed(name, len(cases))

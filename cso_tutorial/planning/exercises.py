@@ -13,32 +13,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 import skfmm
 
-from ..checking import attempt, not_attempted, passed
+from ..checking import as_number, not_attempted, passed, run_case
 from ..world.robots import LIMO
 from ..world.sim import wrap_angle
 from .fmm import MAX_CELLS, coarsen_factor, traversable_map
 from .local_policy import arc_poses
-
-
-def _run(name: str, fn: Callable, case: str, *args: Any) -> tuple[bool, Any]:
-    """:func:`attempt`, with any error of the reader's code turned into a failed case."""
-    try:
-        return attempt(fn, *args)
-    except Exception as err:  # the reader's function crashed on this case
-        raise AssertionError(f"{name}: {case}: your function raised {err!r}") from err
-
-
-def _number(name: str, case: str, value: Any) -> float:
-    """The reader's result as a float, or a failed case saying what came back instead."""
-    try:
-        return float(value)
-    except (TypeError, ValueError) as err:
-        raise AssertionError(f"{name}: {case}: expected a number, got {value!r}") from err
 
 
 def check_seed_disc(
@@ -58,7 +41,7 @@ def check_seed_disc(
         src = (float(rng.uniform(8, shape[0] - 8)), float(rng.uniform(8, shape[1] - 8)))
         r0 = float(rng.uniform(4.0, 6.0))
         case = f"shape {shape}, source {np.round(src, 3).tolist()}, r0 {r0:.3f} cells"
-        ok, phi = _run(name, fn, case, shape, src, r0)
+        ok, phi = run_case(name, fn, case, shape, src, r0)
         if not ok:
             return not_attempted(name)
         phi = np.asarray(phi, dtype=float)
@@ -111,7 +94,7 @@ def check_traversable(
     for free, occupied, radius, res in cases:
         want = traversable_map(free, occupied, radius, res)
         case = f"{free.shape[0]} x {free.shape[1]} map, radius {radius:.3f} m, {res} m cells"
-        ok, got = _run(name, fn, case, free.copy(), occupied.copy(), radius, res)
+        ok, got = run_case(name, fn, case, free.copy(), occupied.copy(), radius, res)
         if not ok:
             return not_attempted(name)
         got = np.asarray(got)
@@ -160,10 +143,10 @@ def check_coarsen_factor(fn: Callable[[tuple[int, int], int | None], int]) -> st
     for shape, max_cells in COARSEN_CASES:
         want = coarsen_factor(shape, max_cells)
         case = f"shape {shape}, max_cells {max_cells}"
-        ok, got = _run(name, fn, case, shape, max_cells)
+        ok, got = run_case(name, fn, case, shape, max_cells)
         if not ok:
             return not_attempted(name)
-        got = _number(name, case, got)
+        got = as_number(name, case, got)
         if got == want:
             continue
         if max_cells is None:
@@ -206,10 +189,10 @@ def check_pure_pursuit(
             f"pose {np.round(pose, 3).tolist()}, target {np.round(target, 3).tolist()}, "
             f"v {v:.2f} m/s"
         )
-        ok, w = _run(name, fn, case, pose, target, v)
+        ok, w = run_case(name, fn, case, pose, target, v)
         if not ok:
             return not_attempted(name)
-        w = _number(name, case, w)
+        w = as_number(name, case, w)
         turn = 2 * float(wrap_angle(math.atan2(target[1] - pose[1], target[0] - pose[0]) - pose[2]))
         length = dist if abs(turn) < 1e-9 else dist * turn / (2 * math.sin(turn / 2))
         end = arc_poses(pose, v, w, length / v, 1)[0] if np.isfinite(w) else (np.nan, np.nan)

@@ -13,36 +13,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 
-from ..checking import not_attempted, passed
+from ..checking import as_number, not_attempted, passed, run_case
 from .floorplan import FREE, OCCUPIED, UNKNOWN
 from .lidar import RayCaster
 from .mapio import DEFAULT_FREE_THRESH, DEFAULT_OCCUPIED_THRESH, image_to_grid
 
 
-def _run(name: str, fn: Callable, case: str, *args: Any) -> tuple[bool, Any]:
-    """``(True, fn(*args))``, ``(False, None)`` for a stub that still raises
-    ``NotImplementedError``; any other error of the reader's code is a failed case."""
-    try:
-        return True, fn(*args)
-    except NotImplementedError:
-        return False, None
-    except Exception as err:  # the reader's function crashed on this case
-        raise AssertionError(f"{name}: {case}: your function raised {err!r}") from err
-
-
-def _number(name: str, case: str, value: Any) -> float:
-    """The reader's result as a float, or a failed case saying what came back instead."""
-    try:
-        return float(value)
-    except (TypeError, ValueError) as err:
-        raise AssertionError(f"{name}: {case}: expected a number, got {value!r}") from err
-
-
-# ---------------------------------------------------------------------------------- ray_box
 def _ray_box_cases(n: int) -> list[tuple[float, float, float, tuple[float, float, float, float]]]:
     """Axis-parallel rays (a direction component exactly 0) first, then seeded random rays."""
     box = (1.0, 1.0, 2.0, 3.0)
@@ -73,10 +52,10 @@ def check_ray_box(fn: Callable[[float, float, float, tuple], float], n: int = 20
     for x, y, a, box in cases:
         want = float(RayCaster(np.array([box])).cast(x, y, np.array([a]), 100.0)[0])
         case = f"ray from ({x:.3f}, {y:.3f}) at {a:.3f} rad towards box {np.round(box, 3).tolist()}"
-        ok, got = _run(name, fn, case, x, y, a, box)
+        ok, got = run_case(name, fn, case, x, y, a, box)
         if not ok:
             return not_attempted(name)
-        got = _number(name, case, got)
+        got = as_number(name, case, got)
         if np.isinf(want):
             assert np.isinf(got), (
                 f"{name}: {case}: expected a miss (inf), got {got}; a ray that passes beside "
@@ -141,7 +120,7 @@ def check_diff_drive(fn: Callable[[tuple, float, float, float], tuple]) -> str:
         want = _integrate_numerically(pose, v, w, dt)
         kind = "straight line, w = 0" if w == 0 else f"arc, w = {w:.3f} rad/s"
         case = f"{kind}: pose {np.round(pose, 3).tolist()}, v = {v:.3f} m/s, dt = {dt:.3f} s"
-        ok, got = _run(name, fn, case, pose, v, w, dt)
+        ok, got = run_case(name, fn, case, pose, v, w, dt)
         if not ok:
             return not_attempted(name)
         got = np.asarray(got, dtype=float).ravel()
@@ -191,11 +170,11 @@ def check_pixel_class(fn: Callable[[int, bool, float, float], int]) -> str:
                     f"grey {grey}, negate {negate}, occupied_thresh {occ_t:.4f}, "
                     f"free_thresh {free_t:.4f}"
                 )
-                ok, got = _run(name, fn, case, grey, negate, occ_t, free_t)
+                ok, got = run_case(name, fn, case, grey, negate, occ_t, free_t)
                 if not ok:
                     return not_attempted(name)
                 n += 1
-                got = _number(name, case, got)
+                got = as_number(name, case, got)
                 if got == want:
                     continue
                 p = grey / 255 if negate else (255 - grey) / 255
