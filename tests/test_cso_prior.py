@@ -72,3 +72,34 @@ def test_the_prior_is_checked_and_old_configs_load_without_it():
     for key in ("prior", "prior_scale"):
         del stored["actor"][key]  # a checkpoint written before the prior existed
     assert CsoAgentConfig.from_dict(stored).actor.prior is None
+
+
+def test_the_distance_rank_is_greedy_dists_order_on_a_hand_made_case():
+    from cso_tutorial.cso.prior import greedy_dist_rank
+
+    # Distance first (smallest), then entropy (largest), then the row; row 4 is not valid.
+    nodes, edges, mask = _obs(
+        [0.5, 0.9, 0.3, 0.2, 5.0, 0.9], [1.0, 2.0, 2.0, 0.5, 0.1, 2.0], [1, 1, 1, 1, 0, 1]
+    )
+    rank = greedy_dist_rank(nodes, edges, mask)[0]
+    assert rank[:6].tolist() == [-1.0, -2.0, -4.0, 0.0, -float(F_MAX), -3.0]
+
+
+def test_the_learned_blend_starts_at_greedy_info():
+    torch.manual_seed(0)
+    agent = CsoAgent(CsoAgentConfig(actor=ActorConfig(prior="greedy-mix")))
+    assert agent.actor.prior_weights.tolist() == [2.0, 0.0]
+    greedy = GreedyInfoPolicy()
+    env = ExplorationEnv(
+        plan=scenes("val")[1].floorplan(),
+        config=make_config(max_steps=300, map_channels=False, sensor="depth"),
+    )
+    obs, info = env.reset(seed=2)
+    decisions, done = 0, False
+    while not done:
+        a = greedy.select(obs, info)
+        assert agent.act(obs) == a
+        decisions += 1
+        obs, _, term, trunc, info = env.step(a)
+        done = term or trunc
+    assert decisions > 5

@@ -47,11 +47,21 @@ def train_cso(args: argparse.Namespace) -> int:
         config.bc_policy = args.bc_policy
     if args.bc_episodes is not None:
         config.bc_episodes = args.bc_episodes
+    for name in ("dagger_rounds", "dagger_episodes", "dagger_expert", "dagger_beta", "workers"):
+        if getattr(args, name) is not None:
+            setattr(config, name, getattr(args, name))
+    if args.dagger_expert is not None:
+        from ..exploration.policies import check_policy_name
+
+        check_policy_name(args.dagger_expert)
+    config.__post_init__()  # checks the DAgger fields before any work
     if args.learning_rate is not None:
         if not args.learning_rate > 0:
             raise ValueError(f"--learning-rate must be > 0, got {args.learning_rate}")
         config.ppo.learning_rate = args.learning_rate
     for name in ("episodes", "episodes_per_update", "max_local_steps"):
+        if name == "episodes" and config.dagger_rounds and config.episodes == 0:
+            continue  # DAgger alone, no PPO
         if getattr(config, name) < 1:
             flag = "--" + name.replace("_", "-")
             raise ValueError(f"{flag} must be >= 1, got {getattr(config, name)}")
@@ -112,6 +122,20 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="training reward (default area: explored m^2 minus path; time: -1 per K local "
         "steps until the episode ends)",
     )
+    p.add_argument(
+        "--dagger-rounds",
+        type=int,
+        help="DAgger rounds before PPO (default 0): the learner drives, the expert labels "
+        "(with it, --episodes 0 trains no PPO)",
+    )
+    p.add_argument("--dagger-episodes", type=int, help="episodes labelled per round (default 16)")
+    p.add_argument("--dagger-expert", help="the policy that labels (default oracle)")
+    p.add_argument(
+        "--dagger-beta",
+        type=float,
+        help="probability per decision that the expert's choice is driven (default 0)",
+    )
+    p.add_argument("--workers", type=int, help="worker processes of the DAgger stage (default 1)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--command", help=argparse.SUPPRESS)
     p.set_defaults(func=train_cso)

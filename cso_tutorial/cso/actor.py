@@ -49,10 +49,12 @@ class ActorConfig:
     heads: int = 4
     """attention heads per layer (hidden must be divisible by it)"""
     prior: str | None = None
-    """a base policy the scores are a residual on (:mod:`~.prior`): ``"greedy-info"``, or None
-    (the CSO paper's actor, scores alone)"""
+    """a base policy the scores are a residual on (:mod:`~.prior`): ``"greedy-info"``,
+    ``"greedy-mix"`` (a learned blend of Greedy-Info's and Greedy-Dist's orders, starting at
+    Greedy-Info), or None (the CSO paper's actor, scores alone)"""
     prior_scale: float = 2.0
-    """logit step between consecutive ranks of the prior (only with ``prior``)"""
+    """logit step between consecutive ranks of the prior (only with ``prior``; with
+    ``"greedy-mix"`` the starting weight of Greedy-Info's order)"""
 
     def __post_init__(self) -> None:
         if self.prior is not None and self.prior not in PRIORS:
@@ -119,6 +121,8 @@ class GraphActor(nn.Module):
         if c.prior is not None:  # the residual starts at zero: the policy starts at the prior
             nn.init.zeros_(self.score[-1].weight)
             nn.init.zeros_(self.score[-1].bias)
+        if c.prior == "greedy-mix":  # weights of Greedy-Info's and Greedy-Dist's ranks
+            self.prior_weights = nn.Parameter(torch.tensor([c.prior_scale, 0.0]))
 
     def forward(self, graph: GraphBatch) -> torch.Tensor:
         """Frontier scores ``(B, F)``; slots without a frontier node get 0 (mask them out)."""

@@ -22,7 +22,7 @@ from .actor import ActorConfig, GraphActor
 from .critic import CnnCritic, CriticConfig
 from .graph import graph_from_obs
 from .masks import MaskedCategorical
-from .prior import greedy_info_rank
+from .prior import greedy_dist_rank, greedy_info_rank
 
 
 def _layer_init(layer: nn.Linear, std: float = 2**0.5, bias: float = 0.0) -> nn.Linear:
@@ -122,9 +122,14 @@ class CsoAgent(nn.Module):
         graph = graph_from_obs(obs)
         logits = self.actor(graph)
         actor = self.config.actor
-        if actor.prior == "greedy-info":
-            prior = greedy_info_rank(graph.nodes, graph.edges, graph.action_mask)
-            logits = logits + actor.prior_scale * prior.to(logits.dtype)
+        if actor.prior is not None:
+            info = greedy_info_rank(graph.nodes, graph.edges, graph.action_mask).to(logits.dtype)
+            if actor.prior == "greedy-info":
+                logits = logits + actor.prior_scale * info
+            else:  # greedy-mix: learned weights of both greedy orders
+                dist = greedy_dist_rank(graph.nodes, graph.edges, graph.action_mask)
+                w = self.actor.prior_weights
+                logits = logits + w[0] * info + w[1] * dist.to(logits.dtype)
         return MaskedCategorical(logits, graph.action_mask)
 
     def get_value(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:

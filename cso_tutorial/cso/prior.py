@@ -12,6 +12,16 @@ next; training moves the residual where Greedy-Info's choice is worse. This is t
 idea (a learned correction on a fixed controller) with a ranking as the base policy; the CSO paper
 trains its actor from scratch, so the prior is this course's option, off by default.
 
+With ``prior = "greedy-mix"`` the base policy is a learned blend of both greedy orders,
+
+    logit_f = a * g_f + b * d_f + r_f,      d_f = -(rank of f in Greedy-Dist's order)
+
+with ``a`` (starting at ``prior_scale``) and ``b`` (starting at 0) two parameters of the actor
+trained with the residual. Training still starts exactly at Greedy-Info, but the one direction
+that matters most in the depth regime (how much nearness should outweigh entropy: Greedy-Dist
+needs about 14 % fewer steps to 95 % there than Greedy-Info) is a single weight, which a few
+hundred labels fit, where the GNN residual would need far more to learn it from the edges.
+
 The prior reads the observation only, as every policy but the oracle does: the entropy feature
 of the frontier nodes (``nodes[:, f, 4]``, the entropy over the disc area, monotone in the
 entropy Greedy-Info compares) and the robot node's row of ``edges`` (the geodesic robot-frontier
@@ -25,9 +35,38 @@ import torch
 from ..exploration.observation import F_MAX, NODE_FEATURES
 
 #: Priors :class:`~.actor.ActorConfig` accepts (None: no prior).
-PRIORS = ("greedy-info",)
+PRIORS = ("greedy-info", "greedy-mix")
 ENTROPY = NODE_FEATURES.index("entropy")
 HISTORY = NODE_FEATURES.index("history")
+
+
+def _robot_distances(nodes: torch.Tensor, edges: torch.Tensor) -> torch.Tensor:
+    """``(B, F_MAX)`` geodesic robot-frontier distances (the robot node's row of ``edges``)."""
+    robot = F_MAX + nodes[:, F_MAX:, HISTORY].argmax(dim=1)
+    return edges[torch.arange(nodes.shape[0]), robot, :F_MAX].float()
+
+
+def _rank(keys: list[torch.Tensor], valid: torch.Tensor) -> torch.Tensor:
+    """``-rank`` of the valid slots under the lexicographic order of ``keys`` (first key first,
+    each minimised, then the lowest slot); ``-F_MAX`` on invalid slots."""
+    b = valid.shape[0]
+    order = torch.arange(F_MAX).expand(b, F_MAX)
+    for key in reversed(keys):  # stable sorts, last key first
+        key = torch.where(valid, key, torch.full_like(key, float("inf")))
+        order = order.gather(1, torch.sort(key.gather(1, order), dim=1, stable=True).indices)
+    rank = torch.empty_like(order)
+    rank.scatter_(1, order, torch.arange(F_MAX).expand(b, F_MAX))
+    return torch.where(valid, -rank.float(), torch.full(rank.shape, -float(F_MAX)))
+
+
+def greedy_dist_rank(
+    nodes: torch.Tensor, edges: torch.Tensor, action_mask: torch.Tensor
+) -> torch.Tensor:
+    """Greedy-Dist's preference over the frontier slots as logits, ``(B, F_MAX)`` float: the
+    nearest first, then the largest entropy, then the lowest row (arguments and values as
+    :func:`greedy_info_rank`)."""
+    entropy = nodes[:, :F_MAX, ENTROPY].float()
+    return _rank([_robot_distances(nodes, edges), -entropy], action_mask.bool())
 
 
 def greedy_info_rank(
@@ -44,17 +83,5 @@ def greedy_info_rank(
         ``-rank``: 0 for Greedy-Info's choice, -1 for its second choice, ... over the valid
         slots; ``-F_MAX`` on invalid slots (the masked softmax drops them anyway).
     """
-    valid = action_mask.bool()
-    b = nodes.shape[0]
     entropy = nodes[:, :F_MAX, ENTROPY].float()
-    robot = F_MAX + nodes[:, F_MAX:, HISTORY].argmax(dim=1)
-    dist = edges[torch.arange(b), robot, :F_MAX].float()
-    # Lexicographic order by stable sorts, last key first: row, then distance, then entropy.
-    order = torch.arange(F_MAX).expand(b, F_MAX)
-    key = torch.where(valid, dist, torch.full_like(dist, float("inf")))
-    order = order.gather(1, torch.sort(key.gather(1, order), dim=1, stable=True).indices)
-    key = torch.where(valid, -entropy, torch.full_like(entropy, float("inf")))
-    order = order.gather(1, torch.sort(key.gather(1, order), dim=1, stable=True).indices)
-    rank = torch.empty_like(order)
-    rank.scatter_(1, order, torch.arange(F_MAX).expand(b, F_MAX))
-    return torch.where(valid, -rank.float(), torch.full_like(dist, -float(F_MAX)))
+    return _rank([-entropy, _robot_distances(nodes, edges)], action_mask.bool())

@@ -131,6 +131,22 @@ class TrainConfig:
     """teacher episodes on training scenes for the warm start"""
     bc_epochs: int = 20
     """epochs of behaviour cloning over those decisions"""
+    dagger_rounds: int = 0
+    """rounds of DAgger before PPO (:mod:`~.dagger`; 0: none): the learner drives, the expert
+    labels, the actor is fitted to every label so far"""
+    dagger_expert: str = "oracle"
+    """the registered policy that labels the DAgger states (default the privileged oracle)"""
+    dagger_episodes: int = 16
+    """training episodes labelled per DAgger round"""
+    dagger_beta: float = 0.0
+    """per-decision probability that the expert's choice is driven instead of the learner's"""
+    dagger_epochs: int = 10
+    """behaviour-cloning epochs over the aggregated labels after each round"""
+    dagger_val_scenes: int = 12
+    """validation scenes of the DAgger stage (the first of each category in turn)"""
+    workers: int = 1
+    """worker processes of the DAgger stage (labels and validation; the result does not depend
+    on it)"""
     checkpoint_every: int = 5
     """updates between ``latest/`` checkpoints"""
     val_every: int = 10
@@ -168,6 +184,13 @@ class TrainConfig:
                     f"TrainConfig.{name} must be one of {', '.join(allowed)}, "
                     f"got {getattr(self, name)!r}"
                 )
+        for name in ("dagger_rounds", "dagger_episodes", "dagger_epochs", "workers"):
+            value = getattr(self, name)
+            low = 0 if name == "dagger_rounds" else 1
+            if isinstance(value, bool) or not isinstance(value, int) or value < low:
+                raise ValueError(f"TrainConfig.{name} must be an integer >= {low}, got {value!r}")
+        if not 0.0 <= self.dagger_beta <= 1.0:
+            raise ValueError(f"TrainConfig.dagger_beta must be in [0, 1], got {self.dagger_beta!r}")
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -461,6 +484,8 @@ class _Run:
     initial_val: float | None = None
     """validation AUC of the weights before the first update"""
     bc_stats: dict = field(default_factory=dict)
+    dagger_stats: list = field(default_factory=list)
+    """one row per DAgger round (:func:`_dagger_stage`)"""
     seconds: float = 0.0
     """training time of the updates done"""
 
@@ -472,6 +497,7 @@ class _Run:
             "kind": "cso-ppo",
             "val_auc_initial": self.initial_val,
             "bc": self.bc_stats,
+            "dagger": self.dagger_stats,
         }
 
 
@@ -622,7 +648,128 @@ def _new_run(config: TrainConfig, out: Path, command: str, progress: bool) -> _R
     run = _Run(config, agent, optimizer, gen, out, command)
     if config.bc_policy:
         run.bc_stats = _warm_start(agent, config, gen, progress)
+    if config.dagger_rounds:
+        run.dagger_stats = _dagger_stage(run, progress)
     return run
+
+
+#: The DAgger stage's folder in a run, and its log.
+DAGGER_DIR, DAGGER_LOG = "dagger", "dagger_log.csv"
+DAGGER_COLUMNS = [
+    "round",
+    "labels",
+    "labels_total",
+    "agreement",
+    "bc_accuracy",
+    "bc_loss",
+    "val_steps_to_95",
+    "best",
+    "seconds",
+]
+
+
+def dagger_episode(config: TrainConfig, round_: int, k: int) -> tuple[Scene, int, int]:
+    """``(scene, reset seed, sampling seed)`` of the ``k``-th labelled episode of DAgger round
+    ``round_`` (1-based): a stream apart from the PPO and warm-start episodes."""
+    index = 2_000_000 + 10_000 * round_ + k
+    rng = np.random.default_rng([config.seed, index])
+    pool = scenes("train")
+    return pool[int(rng.integers(len(pool)))], config.seed * 1_000_003 + index, index
+
+
+def _dagger_stage(run: _Run, progress: bool) -> list[dict]:
+    """DAgger rounds (:mod:`~.dagger`); leaves the best round's weights in ``run.agent``.
+
+    Each round's labels and weights are saved under ``out/dagger/``; a run restarted in the
+    same folder (same settings, checked) reloads the rounds it finds instead of redoing them.
+    """
+    import json
+
+    from .checkpoint import load_agent
+    from .dagger import label_episodes, load_labels, save_labels, validate_steps
+    from .imitation import behaviour_cloning, merge_demos
+
+    config, agent = run.config, run.agent
+    folder = run.out / DAGGER_DIR
+    folder.mkdir(parents=True, exist_ok=True)
+    stamp = folder / "config.json"
+    settings = json.dumps(config.to_dict(), sort_keys=True)
+    if stamp.exists() and stamp.read_text() != settings:
+        raise ValueError(
+            f"{folder} holds DAgger rounds of a run with other settings; remove it or use "
+            "another --out"
+        )
+    stamp.write_text(settings)
+    val = validation_scenes(config.dagger_val_scenes)
+    t0 = time.perf_counter()
+    best_val, _ = validate_steps(agent, val, config.sensor, config.workers)
+    best_state = {k: v.clone() for k, v in agent.state_dict().items()}
+    rows = [
+        dict(
+            round=0,
+            labels=0,
+            labels_total=0,
+            val_steps_to_95=best_val,
+            best=True,
+            seconds=time.perf_counter() - t0,
+        )
+    ]
+    _append_csv(run.out / DAGGER_LOG, DAGGER_COLUMNS, rows[0])
+    data: list[dict] = []
+    for r in range(1, config.dagger_rounds + 1):
+        labels_path, weights = folder / f"labels_{r}.pt", folder / f"round_{r}"
+        if labels_path.exists():
+            part = load_labels(labels_path)
+        else:
+            episodes = [dagger_episode(config, r, k) for k in range(config.dagger_episodes)]
+            part = label_episodes(
+                agent,
+                config.dagger_expert,
+                episodes,
+                config.sensor,
+                config.max_local_steps,
+                config.dagger_beta,
+                config.workers,
+            )
+            save_labels(labels_path, part)
+        data.append(part)
+        if (weights / "config.json").exists():
+            fitted, _ = load_agent(weights)
+            agent.load_state_dict(fitted.state_dict())
+            fit = {}
+        else:
+            fit = behaviour_cloning(
+                agent,
+                merge_demos(*data),
+                epochs=config.dagger_epochs,
+                generator=torch.Generator().manual_seed(config.seed * 1_000_003 + r),
+            )
+            save_checkpoint(weights, agent, {"dagger_round": r})
+        score, _ = validate_steps(agent, val, config.sensor, config.workers)
+        row = dict(
+            round=r,
+            labels=len(part["actions"]),
+            labels_total=sum(len(p["actions"]) for p in data),
+            agreement=float((part["driven"] == part["actions"]).float().mean()),
+            bc_accuracy=fit.get("bc_accuracy", ""),
+            bc_loss=fit.get("bc_loss", ""),
+            val_steps_to_95=score,
+            best=score < best_val,
+            seconds=time.perf_counter() - t0,
+        )
+        if score < best_val:
+            best_val, best_state = score, {k: v.clone() for k, v in agent.state_dict().items()}
+        _append_csv(run.out / DAGGER_LOG, DAGGER_COLUMNS, row)
+        rows.append(row)
+        if progress:
+            print(
+                f"DAgger round {r}: {row['labels']} labels ({row['labels_total']} in all), "
+                f"validation steps to 95 % {score:.1f} (best {best_val:.1f}), "
+                f"{row['seconds']:.0f} s",
+                file=sys.stderr,
+            )
+    agent.load_state_dict(best_state)
+    return rows
 
 
 def _validate(run: _Run, val_list: list[Scene]) -> float:

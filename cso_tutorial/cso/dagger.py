@@ -1,0 +1,177 @@
+"""DAgger with a privileged expert, over worker processes: the imitation stage of ``train-cso``.
+
+The stage (``TrainConfig.dagger_rounds > 0``) runs after the optional warm start and before PPO:
+
+1. **label**: the learner explores ``dagger_episodes`` training episodes (random starts, its
+   sampling policy; with probability ``dagger_beta`` per decision the expert's choice is driven
+   instead) and the expert (by default the lookahead oracle, which reads the ground truth) labels
+   every state visited (:func:`~.imitation.collect_dagger`); the episodes are spread over
+   ``workers`` processes, each seeded by its episode index alone, so the labels do not depend on
+   the number of workers;
+2. **aggregate and fit**: the labels of every round so far are merged and the actor is fitted to
+   them by behaviour cloning (:func:`~.imitation.behaviour_cloning`, the masked cross-entropy);
+3. **validate**: the deterministic learner explores the validation scenes from the plan's start
+   in the pymunk env, scored by the mean steps to 95 % coverage (the metric of the comparison;
+   an episode that never gets there counts its whole step budget); the best round so far is
+   the one kept (round 0: the weights before any label, e.g. exactly Greedy-Info with the prior).
+
+Resumable by round: each round writes its labels (``dagger/labels_<r>.pt``, tensors only) and
+its fitted weights (``dagger/round_<r>/``); a resumed run reloads the rounds it finds and goes
+on from the next.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..exploration.scenes import Scene
+from .agents import CsoAgent, CsoAgentConfig
+from .imitation import GRAPH_KEYS, collect_dagger
+
+#: Steps-to-95 % threshold the validation reads.
+VAL_METRIC = "steps_to_95"
+
+# One env and one expert per worker process, built on first use.
+_CACHE: dict = {}
+
+
+def _env(sensor: str, max_local_steps: int | None, random_start: bool):
+    from ..exploration.env import ExplorationEnv, make_config
+
+    key = ("env", sensor, max_local_steps, random_start)
+    if key not in _CACHE:
+        cfg = make_config(
+            sensor=sensor, max_steps=max_local_steps, random_start=random_start, map_channels=False
+        )
+        _CACHE[key] = ExplorationEnv(plan=None, category="middle", config=cfg)
+    return _CACHE[key]
+
+
+def _agent(agent_config: dict, state: dict) -> CsoAgent:
+    agent = CsoAgent(CsoAgentConfig.from_dict(agent_config))
+    agent.load_state_dict(state)
+    return agent.eval()
+
+
+def _label_one(job: tuple) -> dict[str, torch.Tensor]:
+    """One labelled episode (runs in a worker)."""
+    agent_config, state, expert, scene, reset_seed, sample_seed, sensor, max_steps, beta = job
+    from ..exploration.policies import make_policy
+
+    torch.set_num_threads(1)
+    env = _env(sensor, max_steps, True)
+    agent = _agent(agent_config, state)
+    gen = torch.Generator().manual_seed(sample_seed)
+    return collect_dagger(
+        env, agent, make_policy(expert), [(scene.floorplan(), reset_seed)], beta, gen
+    )
+
+
+def _score_one(job: tuple) -> dict:
+    """One validation episode of the deterministic learner (runs in a worker)."""
+    from ..exploration.metrics import run_episode
+    from ..exploration.policies import GlobalPolicy
+
+    agent_config, state, scene, sensor = job
+    torch.set_num_threads(1)
+    agent = _agent(agent_config, state)
+
+    class _Greedy(GlobalPolicy):
+        def select(self, obs, info):
+            return agent.act({k: obs[k] for k in GRAPH_KEYS})
+
+    from ..exploration.env import ExplorationEnv, make_config, start_pose
+
+    plan = scene.floorplan()
+    config = make_config(sensor=sensor, map_channels=False)
+    env = ExplorationEnv(plan=plan, config=config)
+    start = start_pose(plan, 0, config)
+    summary = run_episode(env, _Greedy(), seed=0, start=start).summary()
+    return {
+        "scene": scene.name,
+        "steps_to_95": summary["steps_to_95"],
+        "steps": summary["steps"],
+        "final_coverage": summary["final_coverage"],
+    }
+
+
+def _map(fn: Callable, jobs: list, workers: int) -> list:
+    """``fn`` over ``jobs`` in order, in ``workers`` processes (1: in this one)."""
+    if workers <= 1 or len(jobs) <= 1:
+        return [fn(j) for j in jobs]
+    with mp.get_context("fork").Pool(min(workers, len(jobs))) as pool:
+        return pool.map(fn, jobs, chunksize=1)
+
+
+def label_episodes(
+    agent: CsoAgent,
+    expert: str,
+    episodes: list[tuple[Scene, int, int]],
+    sensor: str,
+    max_local_steps: int | None,
+    beta: float = 0.0,
+    workers: int = 1,
+) -> dict[str, torch.Tensor]:
+    """One DAgger round's labels: ``agent`` drives each ``(scene, reset_seed, sample_seed)``
+    (random starts), the registered policy ``expert`` labels every state.
+
+    Returns:
+        The merged :func:`~.imitation.collect_dagger` records, in episode order, plus
+        ``episode``: the index in ``episodes`` of each state.
+    """
+    cfg = agent.config.to_dict()
+    state = {k: v.detach().clone() for k, v in agent.state_dict().items()}
+    jobs = [
+        (cfg, state, expert, scene, reset_seed, sample_seed, sensor, max_local_steps, beta)
+        for scene, reset_seed, sample_seed in episodes
+    ]
+    parts = _map(_label_one, jobs, workers)
+    merged = {k: torch.cat([p[k] for p in parts]) for k in parts[0]}
+    merged["episode"] = torch.cat(
+        [torch.full((len(p["actions"]),), i, dtype=torch.long) for i, p in enumerate(parts)]
+    )
+    return merged
+
+
+def validate_steps(
+    agent: CsoAgent, val_scenes: list[Scene], sensor: str, workers: int = 1
+) -> tuple[float, list[dict]]:
+    """Mean steps to 95 % of the deterministic learner over ``val_scenes`` (plan's start, the
+    env's step budget; an episode short of 95 % counts its local steps), and the rows."""
+    cfg = agent.config.to_dict()
+    state = {k: v.detach().clone() for k, v in agent.state_dict().items()}
+    rows = _map(_score_one, [(cfg, state, s, sensor) for s in val_scenes], workers)
+    values = [r["steps_to_95"] if r["steps_to_95"] is not None else r["steps"] for r in rows]
+    return float(np.mean(values)), rows
+
+
+def save_labels(path: Path, labels: dict[str, torch.Tensor]) -> None:
+    """Write a round's labels (a dict of tensors) atomically."""
+    from .checkpoint import _save_torch
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    _save_torch(path, labels)
+
+
+def load_labels(path: Path) -> dict[str, torch.Tensor]:
+    """A round's labels, loaded without running code (``weights_only``); checked."""
+    from .checkpoint import _torch_load
+
+    labels, _ = _torch_load(path)
+    need = (*GRAPH_KEYS, "actions")
+    if not isinstance(labels, dict) or any(k not in labels for k in need):
+        raise ValueError(f"{path}: not a DAgger label file (needs the keys {', '.join(need)})")
+    n = {int(labels[k].shape[0]) for k in need}
+    if len(n) != 1:
+        raise ValueError(f"{path}: the label tensors disagree on the number of states ({n})")
+    return labels
+
+
+def elapsed(t0: float) -> float:
+    return time.perf_counter() - t0
