@@ -344,3 +344,71 @@ def test_training_episodes_can_run_in_the_decision_model(tmp_path):
         TrainConfig(reward="speed")
     with pytest.raises(ValueError, match="ModelRolloutEnv needs an ExplorationEnv"):
         ModelRolloutEnv(object())
+
+
+def test_rollouts_in_two_workers_give_the_run_of_one(tmp_path):
+    from cso_tutorial.cso.actor import ActorConfig
+
+    def config(workers: int) -> TrainConfig:
+        cfg = _tiny(
+            4,
+            episodes_per_update=2,
+            rollouts="model",
+            reward="time",
+            sensor="depth",
+            workers=workers,
+            agent=CsoAgentConfig(
+                actor=ActorConfig(prior="greedy-mix"),
+                critic=CriticConfig(widths=(4, 8, 8, 4, 2), hidden=(16, 8)),
+            ),
+        )
+        cfg.ppo.kl_ref_coef = 0.5
+        return cfg
+
+    one = train(config(1), tmp_path / "one", progress=False)
+    two = train(config(2), tmp_path / "two", progress=False)
+    _assert_same_run(one, two)
+    rows = _rows(two / "train_log.csv")
+    assert [int(r["samples"]) > 0 for r in rows] == [True, True]
+    assert all(float(r["kl_ref"]) >= 0.0 for r in rows)
+    ref, _ = load_agent(two / "reference")  # the penalty's reference: the starting weights
+    assert ref.actor.prior_weights.tolist() == [2.0, 0.0]
+
+
+def test_the_kl_penalty_is_zero_at_the_reference_and_pulls_back_towards_it():
+    from cso_tutorial.cso.actor import ActorConfig
+    from cso_tutorial.cso.agents import CsoAgent
+    from cso_tutorial.cso.ppo import ppo_update
+
+    torch.manual_seed(0)
+    cfg = CsoAgentConfig(
+        actor=ActorConfig(prior="greedy-mix"),
+        critic=CriticConfig(widths=(4, 8, 8, 4, 2), hidden=(16, 8)),
+    )
+    agent, reference = CsoAgent(cfg), CsoAgent(cfg)
+    reference.load_state_dict(agent.state_dict())
+    env = train_module._make_env(60, False, True, "depth")
+    obs, _ = env.reset(seed=0, options={"plan": scene_for_episode(TrainConfig(), 0).floorplan()})
+    while obs["action_mask"].sum() < 3:  # a state where the two greedy orders can differ
+        obs, *_ = env.step(int(obs["action_mask"].argmax()))
+    tobs = train_module._tensor_obs(obs)
+    with torch.no_grad():
+        agent.actor.prior_weights[1] = 3.0  # moved away from the reference
+        action, logprob, _, value = agent.get_action_and_value(tobs)
+    rollout = {
+        "obs": {k: v[None] for k, v in tobs.items()},
+        "actions": action[None],
+        "logprobs": logprob[None],
+        "rewards": value[None].clone(),  # advantage 0: only the penalty moves the policy
+        "dones": torch.ones(1, 1),
+        "values": value[None],
+    }
+    ppo = train_module.default_ppo()
+    ppo.kl_ref_coef, ppo.norm_adv, ppo.update_epochs, ppo.target_kl = 10.0, False, 20, None
+    opt = torch.optim.Adam(agent.actor.parameters(), lr=0.05)
+    first = ppo_update(agent, opt, rollout, torch.zeros(1), ppo, reference=reference)
+    later = ppo_update(agent, opt, rollout, torch.zeros(1), ppo, reference=reference)
+    assert first["kl_ref"] > later["kl_ref"] >= 0.0
+    assert agent.actor.prior_weights[1] < 3.0
+    same = ppo_update(reference, opt, rollout, torch.zeros(1), ppo, reference=reference)
+    assert same["kl_ref"] == pytest.approx(0.0, abs=1e-6)

@@ -55,6 +55,10 @@ def train_cso(args: argparse.Namespace) -> int:
 
         check_policy_name(args.dagger_expert)
     config.__post_init__()  # checks the DAgger fields before any work
+    if args.kl_ref is not None:
+        if not args.kl_ref >= 0:
+            raise ValueError(f"--kl-ref must be >= 0, got {args.kl_ref}")
+        config.ppo.kl_ref_coef = args.kl_ref
     if args.learning_rate is not None:
         if not args.learning_rate > 0:
             raise ValueError(f"--learning-rate must be > 0, got {args.learning_rate}")

@@ -86,6 +86,9 @@ class PPOConfig:
     """clip the actor's and the critic's gradient norms separately (False: one global norm)"""
     target_kl: float | None = None
     """stop the epochs of an update early when approx_kl exceeds this (None: never)"""
+    kl_ref_coef: float = 0.0
+    """weight of a penalty ``KL(pi || pi_ref)`` to a fixed reference policy (``ppo_update``'s
+    ``reference``; 0: none), which keeps fine-tuning near a good starting policy"""
 
 
 # ----------------------------------------------------------------------------------------------
@@ -255,6 +258,7 @@ def ppo_update(
     config: PPOConfig,
     clip_coef: float | None = None,
     generator: torch.Generator | None = None,
+    reference: nn.Module | None = None,
 ) -> dict[str, float]:
     """One PPO update on a stacked rollout (see :meth:`RolloutBuffer.stacked`).
 
@@ -267,6 +271,9 @@ def ppo_update(
         config: hyperparameters.
         clip_coef: surrogate clip epsilon for this update (default ``config.clip_coef``).
         generator: torch generator for the minibatch shuffles.
+        reference: a frozen agent with ``distribution(obs)``; with ``config.kl_ref_coef > 0``
+            the loss adds ``kl_ref_coef * KL(pi || pi_ref)`` on each minibatch (its mean is
+            reported as ``kl_ref``).
 
     Returns:
         Losses and diagnostics of the last epoch: ``policy_loss, value_loss, entropy, approx_kl,
@@ -331,6 +338,16 @@ def ppo_update(
 
             entropy_loss = entropy.mean()
             loss = pg_loss - config.ent_coef * entropy_loss + config.vf_coef * v_loss
+            kl_ref = None
+            if reference is not None and config.kl_ref_coef > 0:
+                mb_obs = _index_obs(b_obs, mb)
+                pi = agent.distribution(mb_obs)
+                with torch.no_grad():
+                    ref = reference.distribution(mb_obs)
+                valid = pi.mask
+                kl_ref = (pi.probs * (pi.logits - ref.logits).masked_fill(~valid, 0.0)).sum(-1)
+                kl_ref = kl_ref.mean()
+                loss = loss + config.kl_ref_coef * kl_ref
 
             optimizer.zero_grad()
             loss.backward()
@@ -346,6 +363,8 @@ def ppo_update(
                 "entropy": entropy_loss.item(),
                 "approx_kl": approx_kl.item(),
             }
+            if kl_ref is not None:
+                stats["kl_ref"] = kl_ref.item()
         if config.target_kl is not None and stats["approx_kl"] > config.target_kl:
             break
 

@@ -145,8 +145,8 @@ class TrainConfig:
     dagger_val_scenes: int = 12
     """validation scenes of the DAgger stage (the first of each category in turn)"""
     workers: int = 1
-    """worker processes of the DAgger stage (labels and validation; the result does not depend
-    on it)"""
+    """worker processes of the DAgger stage (labels and validation) and of the PPO episodes
+    (each seeded by its index alone: the result does not depend on it)"""
     checkpoint_every: int = 5
     """updates between ``latest/`` checkpoints"""
     val_every: int = 10
@@ -355,6 +355,7 @@ UPDATE_COLUMNS = [
     "value_loss",
     "entropy",
     "approx_kl",
+    "kl_ref",
     "clipfrac",
     "explained_variance",
     "epochs",
@@ -484,6 +485,8 @@ class _Run:
     initial_val: float | None = None
     """validation AUC of the weights before the first update"""
     bc_stats: dict = field(default_factory=dict)
+    reference: CsoAgent | None = None
+    """the frozen policy of ``ppo.kl_ref_coef``'s penalty: the weights PPO starts from"""
     dagger_stats: list = field(default_factory=list)
     """one row per DAgger round (:func:`_dagger_stage`)"""
     seconds: float = 0.0
@@ -653,6 +656,8 @@ def _new_run(config: TrainConfig, out: Path, command: str, progress: bool) -> _R
     return run
 
 
+#: The folder of the KL penalty's reference weights in a run.
+REFERENCE = "reference"
 #: The DAgger stage's folder in a run, and its log.
 DAGGER_DIR, DAGGER_LOG = "dagger", "dagger_log.csv"
 DAGGER_COLUMNS = [
@@ -790,26 +795,76 @@ def _validate_initial(run: _Run, val_list: list[Scene]) -> None:
     save_checkpoint(run.out, run.agent, {**run.extra(), "update": 0, "val_auc": run.best_val})
 
 
+def _episode_generator(config: TrainConfig, episode: int) -> torch.Generator:
+    """The action-sampling generator of training episode ``episode`` (seeded by the run's seed
+    and the index alone, so the episodes do not depend on how many workers run them)."""
+    return torch.Generator().manual_seed(config.seed * 1_000_003 + 3_000_000 + episode)
+
+
+# One rollout env per worker process, built on first use.
+_ROLLOUT_ENVS: dict = {}
+
+
+def _rollout_env(config: TrainConfig):
+    key = (config.max_local_steps, config.random_start, config.sensor, config.reward)
+    if key not in _ROLLOUT_ENVS:
+        env = _make_env(*key[:2], sensor=config.sensor, reward=config.reward)
+        if config.rollouts == "model":
+            from ..exploration.decision_model import ModelRolloutEnv
+
+            env = ModelRolloutEnv(env)
+        _ROLLOUT_ENVS[key] = env
+    return _ROLLOUT_ENVS[key]
+
+
+def _rollout_one(job: tuple) -> tuple[RolloutBuffer, dict]:
+    """One training episode into its own buffer (runs in a worker when ``workers > 1``)."""
+    config, agent_state, episode, env = job
+    torch.set_num_threads(1)
+    if agent_state is not None:  # in a worker: rebuild the agent
+        agent = CsoAgent(config.agent)
+        agent.load_state_dict(agent_state)
+    else:
+        agent = env[1]
+    env = _rollout_env(config) if agent_state is not None else env[0]
+    scene = scene_for_episode(config, episode)
+    buffer = RolloutBuffer()
+    row = run_training_episode(
+        env,
+        agent,
+        scene.floorplan(),
+        config.seed * 1_000_003 + episode,
+        buffer,
+        _episode_generator(config, episode),
+        config.ppo.gamma,
+        config.reward_scale,
+        config.gamma_per_local_step,
+    )
+    row.update(episode=episode, scene=scene.name, category=scene.category)
+    return buffer, row
+
+
 def _collect_rollouts(run: _Run, env, update: int, bar) -> tuple[RolloutBuffer, list[dict]]:
-    """The transitions of update ``update``'s episodes, each logged to ``episodes.csv``."""
+    """The transitions of update ``update``'s episodes, each logged to ``episodes.csv``; the
+    episodes run in ``config.workers`` processes (the same transitions for any number)."""
+    import multiprocessing as mp
+
     config = run.config
+    first = (update - 1) * config.episodes_per_update
+    episodes = range(first, min(first + config.episodes_per_update, config.episodes))
+    if config.workers > 1 and len(episodes) > 1:
+        state = {k: v.detach().clone() for k, v in run.agent.state_dict().items()}
+        jobs = [(config, state, e, None) for e in episodes]
+        with mp.get_context("fork").Pool(min(config.workers, len(jobs))) as pool:
+            results = pool.map(_rollout_one, jobs, chunksize=1)
+    else:
+        results = [_rollout_one((config, None, e, (env, run.agent))) for e in episodes]
     buffer = RolloutBuffer()
     rows = []
-    first = (update - 1) * config.episodes_per_update
-    for episode in range(first, min(first + config.episodes_per_update, config.episodes)):
-        scene = scene_for_episode(config, episode)
-        row = run_training_episode(
-            env,
-            run.agent,
-            scene.floorplan(),
-            config.seed * 1_000_003 + episode,
-            buffer,
-            run.gen,
-            config.ppo.gamma,
-            config.reward_scale,
-            config.gamma_per_local_step,
-        )
-        row.update(episode=episode, update=update, scene=scene.name, category=scene.category)
+    for part, row in results:
+        for name in ("obs", "actions", "logprobs", "rewards", "dones", "values", "discounts"):
+            getattr(buffer, name).extend(getattr(part, name))
+        row["update"] = update
         _append_csv(run.out / EPISODES_LOG, EPISODE_COLUMNS, row)
         rows.append(row)
         bar.update(1)
@@ -827,6 +882,7 @@ def _update(run: _Run, buffer: RolloutBuffer) -> dict:
         torch.zeros(1),
         run.config.ppo,
         generator=run.gen,
+        reference=run.reference,
     )
 
 
@@ -903,6 +959,12 @@ def train(
 
         env = ModelRolloutEnv(env)
     val_list = validation_scenes(config.val_scenes) if config.val_every else []
+    if config.ppo.kl_ref_coef > 0:  # the penalty's reference: the weights PPO starts from
+        from .checkpoint import load_agent
+
+        if not resume:
+            save_checkpoint(out / REFERENCE, run.agent, {"reference_of": "ppo.kl_ref_coef"})
+        run.reference, _ = load_agent(out / REFERENCE)
     if not resume:
         if val_list:
             _validate_initial(run, val_list)
