@@ -80,6 +80,33 @@ def check_counts(args: argparse.Namespace) -> None:
             raise ValueError(f"{option} must be an integer >= 1, got {value}")
 
 
+def register_checkpoints(specs: list[str] | None) -> list[str]:
+    """Register each ``NAME=DIR`` of ``--checkpoint`` as a policy: the CSO checkpoint in
+    ``DIR`` under the name ``NAME``; returns the names.
+
+    Raises:
+        ValueError: a spec without ``=``, an empty or already registered name (other than by an
+            earlier spec), or a folder without a checkpoint, before any episode runs.
+    """
+    import functools
+
+    from ..cso.policy import make_cso_policy
+    from ..exploration.policies import POLICIES, register_policy
+
+    names = []
+    for spec in specs or []:
+        name, sep, folder = spec.partition("=")
+        if not sep or not name or not folder:
+            raise ValueError(f"--checkpoint must be NAME=DIR, got {spec!r}")
+        if name in POLICIES or name in names:
+            raise ValueError(f"--checkpoint: the name {name!r} is taken; choose another")
+        if not (Path(folder) / "config.json").is_file():
+            raise ValueError(f"--checkpoint {spec}: no CSO checkpoint in {folder} (config.json)")
+        register_policy(name, functools.partial(make_cso_policy, checkpoint=folder))
+        names.append(name)
+    return names
+
+
 def evaluate(args: argparse.Namespace) -> int:
     from ..evaluation.report import write_report
     from ..evaluation.runner import (
@@ -92,7 +119,9 @@ def evaluate(args: argparse.Namespace) -> int:
     from ..exploration.scenes import scenes
 
     check_counts(args)
+    named = register_checkpoints(args.checkpoint)
     policies = args.policies or [p for p in DEFAULT_POLICIES if p in policy_names()]
+    policies = list(policies) + [n for n in named if n not in policies]
     split = [] if args.split == "none" else scenes(args.split)
     if args.scenes is not None:
         if not split:
@@ -140,6 +169,12 @@ def evaluate(args: argparse.Namespace) -> int:
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("evaluate", help="every policy on every scene of a split: tables, curves")
     p.add_argument("--policies", nargs="+", help=f"default: {' '.join(DEFAULT_POLICIES)}")
+    p.add_argument(
+        "--checkpoint",
+        action="append",
+        metavar="NAME=DIR",
+        help="also evaluate the CSO checkpoint in DIR, as the policy NAME (repeatable)",
+    )
     p.add_argument("--split", default="test", choices=("train", "val", "test", "none"))
     p.add_argument(
         "--scenes", type=int, help="only the first N scenes of the split (1 to its size)"

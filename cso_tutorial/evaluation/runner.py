@@ -309,10 +309,16 @@ def run_task(task: Task) -> TaskResult:
     return TaskResult(row, curve, traj, np.asarray(result.decision_ms, dtype=np.float32))
 
 
-def _worker_init() -> None:
+def _worker_init(registrations: dict | None = None) -> None:
+    """Per worker: one torch thread, and the policies registered in the parent (a spawned
+    worker imports a fresh registry)."""
     import torch
 
+    from ..exploration.policies import register_policy
+
     torch.set_num_threads(1)
+    for name, factory in (registrations or {}).items():
+        register_policy(name, factory)
 
 
 def _csv_header(path: Path) -> list[str] | None:
@@ -472,7 +478,12 @@ def run_tasks(tasks: Sequence[Task], out: Path, workers: int = 1, progress: bool
         for task in todo:
             record(run_task(task))
     else:
-        with mp.get_context("spawn").Pool(workers, initializer=_worker_init) as pool:
+        from ..exploration.policies import POLICIES
+
+        registrations = {t.policy: POLICIES[t.policy] for t in todo}
+        with mp.get_context("spawn").Pool(
+            workers, initializer=_worker_init, initargs=(registrations,)
+        ) as pool:
             for result in pool.imap_unordered(run_task, todo):
                 record(result)
     bar.close()
