@@ -47,7 +47,9 @@ def train_cso(args: argparse.Namespace) -> int:
         config.bc_policy = args.bc_policy
     if args.bc_episodes is not None:
         config.bc_episodes = args.bc_episodes
-    for name in ("dagger_rounds", "dagger_episodes", "dagger_expert", "dagger_beta", "workers"):
+    names = ("dagger_rounds", "dagger_episodes", "dagger_expert", "dagger_beta", "workers")
+    names += ("search_generations", "search_population", "search_episodes")
+    for name in names:
         if getattr(args, name) is not None:
             setattr(config, name, getattr(args, name))
     if args.dagger_expert is not None:
@@ -55,6 +57,20 @@ def train_cso(args: argparse.Namespace) -> int:
 
         check_policy_name(args.dagger_expert)
     config.__post_init__()  # checks the DAgger fields before any work
+    if args.val_scenes is not None:
+        if not 1 <= args.val_scenes <= 29:
+            raise ValueError(f"--val-scenes must be between 1 and 29, got {args.val_scenes}")
+        config.val_scenes = config.dagger_val_scenes = args.val_scenes
+    if args.val_metric is not None:
+        config.val_metric = args.val_metric
+    if args.prior_lr_scale is not None:
+        if not args.prior_lr_scale > 0:
+            raise ValueError(f"--prior-lr-scale must be > 0, got {args.prior_lr_scale}")
+        config.ppo.prior_lr_scale = args.prior_lr_scale
+    if args.update_epochs is not None:
+        if args.update_epochs < 1:
+            raise ValueError(f"--update-epochs must be >= 1, got {args.update_epochs}")
+        config.ppo.update_epochs = args.update_epochs
     if args.kl_ref is not None:
         if not args.kl_ref >= 0:
             raise ValueError(f"--kl-ref must be >= 0, got {args.kl_ref}")
@@ -64,8 +80,9 @@ def train_cso(args: argparse.Namespace) -> int:
             raise ValueError(f"--learning-rate must be > 0, got {args.learning_rate}")
         config.ppo.learning_rate = args.learning_rate
     for name in ("episodes", "episodes_per_update", "max_local_steps"):
-        if name == "episodes" and config.dagger_rounds and config.episodes == 0:
-            continue  # DAgger alone, no PPO
+        if name == "episodes" and config.episodes == 0:
+            if config.dagger_rounds or config.search_generations:
+                continue  # imitation or search alone, no PPO
         if getattr(config, name) < 1:
             flag = "--" + name.replace("_", "-")
             raise ValueError(f"{flag} must be >= 1, got {getattr(config, name)}")
@@ -75,10 +92,13 @@ def train_cso(args: argparse.Namespace) -> int:
         config, args.out, resume=args.resume, progress=not args.no_progress, command=command
     )
     best = json.loads((out / "config.json").read_text())
-    print(
-        f"wrote {out}: best validation coverage AUC {best.get('val_auc', float('nan')):.3f} "
-        f"at update {best.get('update')}"
-    )
+    score = best.get("val_auc")
+    if score is None:
+        print(f"wrote {out} (update {best.get('update')})")
+    elif best.get("val_metric") == "steps_to_95":
+        print(f"wrote {out}: best validation steps to 95 % {-score:.1f} at update {best['update']}")
+    else:
+        print(f"wrote {out}: best validation coverage AUC {score:.3f} at update {best['update']}")
     return 0
 
 
@@ -132,6 +152,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="DAgger rounds before PPO (default 0): the learner drives, the expert labels "
         "(with it, --episodes 0 trains no PPO)",
     )
+    p.add_argument(
+        "--search-generations",
+        type=int,
+        help="generations of the cross-entropy search of the greedy-mix weights before DAgger "
+        "and PPO (default 0)",
+    )
+    p.add_argument("--search-population", type=int, help="weight pairs per generation (8)")
+    p.add_argument(
+        "--search-episodes", type=int, help="training episodes per pair and generation (8)"
+    )
     p.add_argument("--dagger-episodes", type=int, help="episodes labelled per round (default 16)")
     p.add_argument("--dagger-expert", help="the policy that labels (default oracle)")
     p.add_argument(
@@ -139,7 +169,35 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=float,
         help="probability per decision that the expert's choice is driven (default 0)",
     )
-    p.add_argument("--workers", type=int, help="worker processes of the DAgger stage (default 1)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        help="worker processes for the DAgger stage and the PPO episodes (default 1; the "
+        "result does not depend on it)",
+    )
+    p.add_argument(
+        "--kl-ref",
+        type=float,
+        help="PPO penalty weight on KL(pi || the policy PPO starts from) (default 0: none)",
+    )
+    p.add_argument(
+        "--prior-lr-scale",
+        type=float,
+        help="PPO learning rate of the greedy-mix prior's two weights, as a multiple of the "
+        "actor's (default 1)",
+    )
+    p.add_argument("--update-epochs", type=int, help="PPO epochs per update (default 10)")
+    p.add_argument(
+        "--val-scenes",
+        type=int,
+        help="validation scenes of PPO and of the DAgger stage (1 to 29; defaults 4 and 12)",
+    )
+    p.add_argument(
+        "--val-metric",
+        choices=("auc", "steps_to_95"),
+        help="PPO keeps the weights best on validation by this (default auc; steps_to_95: "
+        "mean steps to 95 %% with the env's budget, slower)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--command", help=argparse.SUPPRESS)
     p.set_defaults(func=train_cso)

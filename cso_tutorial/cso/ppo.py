@@ -86,6 +86,8 @@ class PPOConfig:
     """clip the actor's and the critic's gradient norms separately (False: one global norm)"""
     target_kl: float | None = None
     """stop the epochs of an update early when approx_kl exceeds this (None: never)"""
+    prior_lr_scale: float = 1.0
+    """learning rate of the actor's prior weights (``greedy-mix``) = learning_rate x this"""
     kl_ref_coef: float = 0.0
     """weight of a penalty ``KL(pi || pi_ref)`` to a fixed reference policy (``ppo_update``'s
     ``reference``; 0: none), which keeps fine-tuning near a good starting policy"""
@@ -227,25 +229,32 @@ def explained_variance(y_pred: torch.Tensor, y_true: torch.Tensor) -> float:
 
 
 def make_optimizer(agent: nn.Module, config: PPOConfig) -> torch.optim.Adam:
-    """Adam with two parameter groups: actor at ``lr``, critic at ``lr x critic_lr_scale``."""
-    return torch.optim.Adam(
-        [
-            {"params": agent.actor.parameters(), "lr": config.learning_rate, "name": "actor"},
-            {
-                "params": agent.critic.parameters(),
-                "lr": config.learning_rate * config.critic_lr_scale,
-                "name": "critic",
-            },
-        ],
-        eps=1e-5,
+    """Adam with parameter groups: actor at ``lr``, critic at ``lr x critic_lr_scale`` and, if
+    the actor has them (the ``greedy-mix`` prior), its prior weights at ``lr x
+    prior_lr_scale``."""
+    prior = getattr(agent.actor, "prior_weights", None)
+    actor = [p for p in agent.actor.parameters() if p is not prior]
+    groups = [{"params": actor, "lr": config.learning_rate, "name": "actor"}]
+    groups.append(
+        {
+            "params": agent.critic.parameters(),
+            "lr": config.learning_rate * config.critic_lr_scale,
+            "name": "critic",
+        }
     )
+    if prior is not None:
+        lr = config.learning_rate * config.prior_lr_scale
+        groups.append({"params": [prior], "lr": lr, "name": "prior"})
+    return torch.optim.Adam(groups, eps=1e-5)
 
 
 def set_progress(optimizer: torch.optim.Optimizer, config: PPOConfig, frac_left: float) -> float:
     """Anneal the learning rates (if asked) to ``frac_left`` of their start; return the clip eps."""
     if config.anneal_lr:
         for group in optimizer.param_groups:
-            scale = config.critic_lr_scale if group.get("name") == "critic" else 1.0
+            scale = {"critic": config.critic_lr_scale, "prior": config.prior_lr_scale}.get(
+                group.get("name"), 1.0
+            )
             group["lr"] = frac_left * config.learning_rate * scale
     return config.clip_coef * (frac_left if config.anneal_clip else 1.0)
 

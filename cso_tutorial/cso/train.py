@@ -100,6 +100,8 @@ def default_agent() -> CsoAgentConfig:
     return CsoAgentConfig(critic=CriticConfig(widths=(16, 32, 32, 16, 16)))
 
 
+#: What PPO's validation may score (``TrainConfig.val_metric``).
+VAL_METRICS = ("auc", "steps_to_95")
 #: Where training episodes may run (``TrainConfig.rollouts``).
 ROLLOUTS = ("env", "model")
 
@@ -131,6 +133,15 @@ class TrainConfig:
     """teacher episodes on training scenes for the warm start"""
     bc_epochs: int = 20
     """epochs of behaviour cloning over those decisions"""
+    search_generations: int = 0
+    """generations of the cross-entropy search of the ``greedy-mix`` weights before DAgger and
+    PPO (:mod:`~.search`; 0: none)"""
+    search_population: int = 8
+    """weight pairs scored per generation"""
+    search_episodes: int = 8
+    """training episodes (decision model) each pair is scored on, per generation"""
+    search_std: float = 1.0
+    """starting spread of the search around the prior's weights"""
     dagger_rounds: int = 0
     """rounds of DAgger before PPO (:mod:`~.dagger`; 0: none): the learner drives, the expert
     labels, the actor is fitted to every label so far"""
@@ -154,7 +165,12 @@ class TrainConfig:
     val_scenes: int = 4
     """validation scenes used (the first of each category in turn: small, middle, large...)"""
     val_max_local_steps: int = 600
-    """local-step budget of a validation episode"""
+    """local-step budget of a validation episode (``val_metric = "auc"``)"""
+    val_metric: str = "auc"
+    """what PPO's validation keeps the best weights by: ``"auc"`` (mean coverage over
+    ``val_max_local_steps``, :func:`evaluate_policy`) or ``"steps_to_95"`` (mean steps to 95 %
+    with the env's own budget, :func:`~.dagger.validate_steps`: the metric of the comparison,
+    slower)"""
     rollouts: str = "env"
     """where training episodes run: ``"env"`` (the pymunk env) or ``"model"`` (a decision-level
     model of it, :class:`~cso_tutorial.exploration.decision_model.ModelRolloutEnv`: no physics;
@@ -175,6 +191,7 @@ class TrainConfig:
         from ..exploration.env import REGIMES, REWARDS
 
         for name, allowed in (
+            ("val_metric", VAL_METRICS),
             ("rollouts", ROLLOUTS),
             ("reward", REWARDS),
             ("sensor", tuple(REGIMES)),
@@ -184,11 +201,22 @@ class TrainConfig:
                     f"TrainConfig.{name} must be one of {', '.join(allowed)}, "
                     f"got {getattr(self, name)!r}"
                 )
-        for name in ("dagger_rounds", "dagger_episodes", "dagger_epochs", "workers"):
+        counts = ("dagger_rounds", "dagger_episodes", "dagger_epochs", "workers")
+        counts += ("search_generations", "search_population", "search_episodes")
+        for name in counts:
             value = getattr(self, name)
-            low = 0 if name == "dagger_rounds" else 1
+            low = 0 if name in ("dagger_rounds", "search_generations") else 1
             if isinstance(value, bool) or not isinstance(value, int) or value < low:
                 raise ValueError(f"TrainConfig.{name} must be an integer >= {low}, got {value!r}")
+        if self.search_generations and self.agent.actor.prior != "greedy-mix":
+            raise ValueError(
+                "TrainConfig.search_generations needs the greedy-mix prior (agent.actor.prior), "
+                f"got prior {self.agent.actor.prior!r}"
+            )
+        if self.search_population < 4:
+            raise ValueError(
+                f"TrainConfig.search_population must be >= 4, got {self.search_population}"
+            )
         if not 0.0 <= self.dagger_beta <= 1.0:
             raise ValueError(f"TrainConfig.dagger_beta must be in [0, 1], got {self.dagger_beta!r}")
 
@@ -360,6 +388,7 @@ UPDATE_COLUMNS = [
     "explained_variance",
     "epochs",
     "val_auc",
+    "val_steps_to_95",
     "seconds",
 ]
 EPISODE_COLUMNS = [
@@ -489,6 +518,8 @@ class _Run:
     """the frozen policy of ``ppo.kl_ref_coef``'s penalty: the weights PPO starts from"""
     dagger_stats: list = field(default_factory=list)
     """one row per DAgger round (:func:`_dagger_stage`)"""
+    search_stats: list = field(default_factory=list)
+    """one row per search generation (:func:`_search_stage`)"""
     seconds: float = 0.0
     """training time of the updates done"""
 
@@ -499,8 +530,10 @@ class _Run:
             "command": self.command,
             "kind": "cso-ppo",
             "val_auc_initial": self.initial_val,
+            "val_metric": self.config.val_metric,
             "bc": self.bc_stats,
             "dagger": self.dagger_stats,
+            "search": self.search_stats,
         }
 
 
@@ -651,9 +684,114 @@ def _new_run(config: TrainConfig, out: Path, command: str, progress: bool) -> _R
     run = _Run(config, agent, optimizer, gen, out, command)
     if config.bc_policy:
         run.bc_stats = _warm_start(agent, config, gen, progress)
+    if config.search_generations:
+        run.search_stats = _search_stage(run, progress)
     if config.dagger_rounds:
         run.dagger_stats = _dagger_stage(run, progress)
     return run
+
+
+SEARCH_DIR, SEARCH_LOG = "search", "search_log.csv"
+SEARCH_COLUMNS = ["generation", "mean_a", "mean_b", "std_a", "std_b", "best_model_steps"]
+SEARCH_COLUMNS += ["mean_model_steps", "val_steps_to_95", "kept", "seconds"]
+
+
+def search_episodes(config: TrainConfig, generation: int) -> list[tuple[Scene, int]]:
+    """The ``(scene, reset seed)`` training episodes of search generation ``generation``
+    (1-based), shared by its candidates: a stream apart from every other stage's."""
+    out = []
+    for k in range(config.search_episodes):
+        index = 4_000_000 + 10_000 * generation + k
+        rng = np.random.default_rng([config.seed, index])
+        pool = scenes("train")
+        out.append((pool[int(rng.integers(len(pool)))], config.seed * 1_000_003 + index))
+    return out
+
+
+def _search_stage(run: _Run, progress: bool) -> list[dict]:
+    """The cross-entropy search of the blend's weights (:mod:`~.search`); leaves in
+    ``run.agent`` the weights best on validation, those before the search included. Each
+    generation is saved (``out/search/gen_<g>.json``) and reloaded by a restarted run."""
+    import json
+
+    from .dagger import validate_steps
+    from .search import cem_generation, score_weights
+
+    config, agent = run.config, run.agent
+    folder = run.out / SEARCH_DIR
+    folder.mkdir(parents=True, exist_ok=True)
+    mean = agent.actor.prior_weights.detach().numpy().astype(float).copy()
+    start = mean.copy()
+    std = np.full(2, config.search_std)
+    t0 = time.perf_counter()
+    rows = []
+    for g in range(1, config.search_generations + 1):
+        path = folder / f"gen_{g}.json"
+        if path.exists():
+            saved = json.loads(path.read_text())
+            new_mean, new_std = np.asarray(saved["mean"]), np.asarray(saved["std"])
+            scores = np.asarray(saved["scores"])
+        else:
+            rng = np.random.default_rng([config.seed, 5_000_000 + g])
+            episodes = search_episodes(config, g)
+            new_mean, new_std, cands, scores = cem_generation(
+                mean,
+                std,
+                rng,
+                config.search_population,
+                lambda c, e=episodes: score_weights(agent, c, e, config.sensor, config.workers),
+            )
+            record = dict(
+                mean=new_mean.tolist(),
+                std=new_std.tolist(),
+                candidates=cands.tolist(),
+                scores=scores.tolist(),
+            )
+            path.write_text(json.dumps(record))
+        row = dict(
+            generation=g,
+            mean_a=float(new_mean[0]),
+            mean_b=float(new_mean[1]),
+            std_a=float(new_std[0]),
+            std_b=float(new_std[1]),
+            best_model_steps=float(scores.min()),
+            mean_model_steps=float(scores[0]),
+            val_steps_to_95="",
+            kept="",
+            seconds=time.perf_counter() - t0,
+        )
+        mean, std = new_mean, new_std
+        rows.append(row)
+        if progress:
+            print(
+                f"search generation {g}: weights ({mean[0]:.2f}, {mean[1]:.2f}), candidate "
+                f"steps {scores.min():.0f} to {scores.max():.0f}, {row['seconds']:.0f} s",
+                file=sys.stderr,
+            )
+    val = validation_scenes(config.dagger_val_scenes)
+    results = {}
+    for name, weights in (("start", start), ("searched", mean)):
+        with torch.no_grad():
+            agent.actor.prior_weights.copy_(torch.as_tensor(weights, dtype=torch.float32))
+        results[name], _ = validate_steps(agent, val, config.sensor, config.workers)
+    kept = "searched" if results["searched"] < results["start"] else "start"
+    with torch.no_grad():
+        weights = mean if kept == "searched" else start
+        agent.actor.prior_weights.copy_(torch.as_tensor(weights, dtype=torch.float32))
+    rows[-1].update(val_steps_to_95=results["searched"], kept=kept)
+    rows.append(
+        dict(
+            generation=0,
+            mean_a=float(start[0]),
+            mean_b=float(start[1]),
+            val_steps_to_95=results["start"],
+            kept="start" if kept == "start" else "",
+            seconds=time.perf_counter() - t0,
+        )
+    )
+    for row in rows:
+        _append_csv(run.out / SEARCH_LOG, SEARCH_COLUMNS, row)
+    return rows
 
 
 #: The folder of the KL penalty's reference weights in a run.
@@ -778,13 +916,22 @@ def _dagger_stage(run: _Run, progress: bool) -> list[dict]:
 
 
 def _validate(run: _Run, val_list: list[Scene]) -> float:
-    """Mean validation coverage AUC of the deterministic policy."""
+    """The validation score of the deterministic policy, higher is better: the mean coverage
+    AUC, or minus the mean steps to 95 % (``val_metric``)."""
     run.agent.eval()
-    val = float(
-        np.mean(
-            evaluate_policy(run.agent, val_list, run.config.val_max_local_steps, run.config.sensor)
+    if run.config.val_metric == "steps_to_95":
+        from .dagger import validate_steps
+
+        steps, _ = validate_steps(run.agent, val_list, run.config.sensor, run.config.workers)
+        val = -steps
+    else:
+        val = float(
+            np.mean(
+                evaluate_policy(
+                    run.agent, val_list, run.config.val_max_local_steps, run.config.sensor
+                )
+            )
         )
-    )
     run.agent.train()
     return val
 
@@ -991,9 +1138,14 @@ def train(
                 "mean_coverage": float(np.mean([r["coverage"] for r in rows])),
                 **stats,
                 "val_auc": "",
+                "val_steps_to_95": "",
             }
             if config.val_every and (update % config.val_every == 0 or update == n_updates):
-                log["val_auc"] = _validate_and_keep_best(run, val_list, update)
+                score = _validate_and_keep_best(run, val_list, update)
+                if config.val_metric == "steps_to_95":
+                    log["val_steps_to_95"] = -score
+                else:
+                    log["val_auc"] = score
             log["seconds"] = time.perf_counter() - t0
             _append_csv(out / TRAIN_LOG, UPDATE_COLUMNS, log)
             bar.set_postfix(

@@ -1,0 +1,218 @@
+"""``cso-ablation``: how each part of the CSO learning recipe moves the validation result.
+
+Every row is one ``train-cso`` run (one training seed, stated) in ``--runs/<row>``, evaluated on
+the validation split (the 29 validation scenes from the plan's start, depth regime) beside
+Greedy-Info and Greedy-Dist with ``evaluate --checkpoint``; the table gives each row's reward,
+decisions of experience (PPO transitions plus labelled or imitated decisions), training wall time
+and the paired difference of steps to 95 % coverage to Greedy-Info (per-scene, bootstrap 95 %
+interval). Test scenes are never used here.
+
+A row already trained (its folder holds ``config.json``) is not trained again, and episodes
+already evaluated are not run again, so the command resumes where it stopped; ``--rows`` picks a
+subset. The table is ``--out/table.{csv,md}``, the commands are in ``--out/run.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import time
+from pathlib import Path
+
+from ..files import atomic_write_text, check_output_dir
+from .provenance import command_line
+
+#: The common part of every row's ``train-cso`` command.
+COMMON = ["--sensor", "depth", "--workers", "2", "--no-progress"]
+#: PPO rows: model rollouts, long episodes, validation by steps to 95 %.
+PPO = [
+    "--rollouts",
+    "model",
+    "--max-local-steps",
+    "1500",
+    "--update-epochs",
+    "4",
+    "--val-every",
+    "10",
+    "--val-metric",
+    "steps_to_95",
+    "--val-scenes",
+    "8",
+]
+#: DAgger rows: the oracle labels, two rounds, no PPO.
+DAGGER = ["--dagger-rounds", "2", "--dagger-episodes", "12", "--episodes", "0", "--val-every", "0"]
+
+#: row name -> (what it tests, train-cso arguments).
+ROWS: dict[str, tuple[str, list[str]]] = {
+    "ppo-scratch": (
+        "PPO from random weights (the CSO paper's recipe), time reward",
+        [*PPO, "--prior", "none", "--reward", "time", "--episodes", "160"],
+    ),
+    "ppo-scratch-area": (
+        "PPO from random weights, the area reward",
+        [*PPO, "--prior", "none", "--reward", "area", "--episodes", "160"],
+    ),
+    "bc-greedy-info+ppo": (
+        "cloning Greedy-Info, then PPO, time reward",
+        [*PPO, "--prior", "none", "--bc-policy", "greedy-info", "--reward", "time"]
+        + ["--episodes", "160"],
+    ),
+    "prior-info+dagger": (
+        "Greedy-Info prior + DAgger on the oracle's labels",
+        [*DAGGER, "--prior", "greedy-info"],
+    ),
+    "prior-mix+dagger": (
+        "learned greedy blend + DAgger on the oracle's labels",
+        [*DAGGER, "--prior", "greedy-mix"],
+    ),
+    "prior-mix+ppo": (
+        "learned greedy blend + PPO, time reward",
+        [*PPO, "--prior", "greedy-mix", "--prior-lr-scale", "10", "--reward", "time"]
+        + ["--episodes", "240"],
+    ),
+    "prior-mix+ppo-area": (
+        "learned greedy blend + PPO, the area reward",
+        [*PPO, "--prior", "greedy-mix", "--prior-lr-scale", "10", "--reward", "area"]
+        + ["--episodes", "240"],
+    ),
+}
+BASELINES = ("greedy-info", "greedy-dist")
+TABLE_COLUMNS = [
+    "row",
+    "what",
+    "reward",
+    "decisions",
+    "train_wall_s",
+    "steps_to_95_vs_greedy_info",
+    "ci_low",
+    "ci_high",
+    "verdict",
+    "scenes",
+]
+
+
+def _read(path: Path) -> list[dict]:
+    if not path.exists():
+        return []
+    with path.open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def experience(run: Path) -> tuple[int, float]:
+    """``(decisions, wall seconds)`` of a finished ``train-cso`` run: PPO transitions plus
+    DAgger labels plus behaviour-cloned decisions, and the time of all three stages."""
+    config = json.loads((run / "config.json").read_text())
+    log = _read(run / "train_log.csv")
+    decisions = sum(int(r["samples"]) for r in log)
+    seconds = float(log[-1]["seconds"]) if log else 0.0
+    dagger = config.get("dagger") or []
+    if dagger:
+        decisions += int(dagger[-1]["labels_total"])
+        seconds += float(dagger[-1]["seconds"])
+    bc = config.get("bc") or {}
+    decisions += int(bc.get("bc_decisions", 0))
+    seconds += float(bc.get("seconds", 0.0))
+    return decisions, seconds
+
+
+def table(runs: Path, val: Path, rows: list[str]) -> list[dict]:
+    """One row per trained row of ``rows`` (and the Greedy-Dist reference), from the run
+    folders and the validation episodes."""
+    from ..evaluation.report import read_csv
+    from ..evaluation.stats import paired_difference
+
+    episodes = read_csv(val / "episodes.csv")
+    out = []
+    for name in [*rows, "greedy-dist"]:
+        if name == "greedy-dist":
+            what, reward, decisions, seconds = "Greedy-Dist (reference, not learned)", "", 0, 0.0
+        else:
+            run = runs / name
+            if not (run / "config.json").exists():
+                continue
+            what = ROWS[name][0]
+            train = json.loads((run / "config.json").read_text())["train"]
+            reward = train["reward"] if train["episodes"] else ""
+            decisions, seconds = experience(run)
+        try:
+            d = paired_difference(episodes, name, "greedy-info", "steps_to_95")
+        except ValueError:
+            continue
+        out.append(
+            {
+                "row": name,
+                "what": what,
+                "reward": reward,
+                "decisions": decisions,
+                "train_wall_s": round(seconds),
+                "steps_to_95_vs_greedy_info": round(d.relative, 4),
+                "ci_low": round(d.relative_lo, 4),
+                "ci_high": round(d.relative_hi, 4),
+                "verdict": d.verdict,
+                "scenes": d.n_scenes,
+            }
+        )
+    return out
+
+
+def write_table(out: Path, rows: list[dict]) -> None:
+    from ..evaluation.compare import markdown_table
+
+    with (out / "table.csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=TABLE_COLUMNS)
+        w.writeheader()
+        w.writerows(rows)
+    atomic_write_text(out / "table.md", markdown_table(rows, TABLE_COLUMNS) + "\n")
+
+
+def cso_ablation(args: argparse.Namespace) -> int:
+    from ..cli import main
+
+    rows = args.rows or list(ROWS)
+    unknown = [r for r in rows if r not in ROWS]
+    if unknown:
+        raise ValueError(f"--rows: unknown rows {unknown}; allowed: {', '.join(ROWS)}")
+    out = check_output_dir(args.out, "--out")
+    runs = check_output_dir(args.runs, "--runs")
+    val = out / "val"
+    commands = []
+    for name in rows:
+        run = runs / name
+        if not (run / "config.json").exists():
+            argv = ["train-cso", *COMMON, *ROWS[name][1], "--seed", str(args.seed)]
+            argv += ["--out", str(run)] + (["--resume"] if run.exists() else [])
+            t0 = time.perf_counter()
+            if main(argv) != 0:
+                raise ValueError(f"row {name}: train-cso failed")
+            commands.append({"row": name, "argv": argv, "wall_s": time.perf_counter() - t0})
+    trained = [n for n in rows if (runs / n / "config.json").exists()]
+    argv = ["evaluate", "--split", "val", "--episodes", "1", "--sensor", "depth"]
+    argv += ["--policies", *BASELINES, "--workers", str(args.workers), "--no-gifs"]
+    argv += ["--out", str(val)]
+    for name in trained:
+        argv += ["--checkpoint", f"{name}={runs / name}"]
+    if main(argv) != 0:
+        raise ValueError("the validation evaluation failed")
+    result = table(runs, val, trained)
+    write_table(out, result)
+    meta_path = out / "run.json"
+    meta = json.loads(meta_path.read_text()) if meta_path.exists() else {"runs": []}
+    meta["runs"].append(
+        {"command": command_line(args), "trained": commands, "evaluate": argv, "rows": rows}
+    )
+    atomic_write_text(meta_path, json.dumps(meta, indent=2) + "\n")
+    print((out / "table.md").read_text())
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "cso-ablation", help="train each part of the CSO recipe and compare on validation"
+    )
+    p.add_argument("--rows", nargs="+", help=f"rows to run (default all: {', '.join(ROWS)})")
+    p.add_argument("--out", default="data/results/cso_ablation", help="table folder")
+    p.add_argument("--runs", default="runs/cso_ablation", help="training runs folder")
+    p.add_argument("--seed", type=int, default=0, help="training seed of every row (default 0)")
+    p.add_argument("--workers", type=int, default=2, help="evaluation workers (default 2)")
+    p.set_defaults(func=cso_ablation)
