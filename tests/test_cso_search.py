@@ -49,13 +49,15 @@ def test_model_scores_are_deterministic_and_pair_the_episodes():
     agent = CsoAgent(CsoAgentConfig(actor=ActorConfig(prior="greedy-mix")))
     episodes = [(scenes("train", ["small"])[0], 7), (scenes("train", ["small"])[1], 8)]
     cands = np.array([[2.0, 0.0], [2.0, 0.0], [0.0, 2.0]])
-    a = score_weights(agent, cands, episodes, "depth", workers=2)
-    b = score_weights(agent, cands, episodes, "depth", workers=1)
-    assert np.array_equal(a, b) and a[0] == a[1]  # same weights, same episodes: same score
+    a, decisions = score_weights(agent, cands, episodes, "depth", workers=2)
+    b, _ = score_weights(agent, cands, episodes, "depth", workers=1)
+    assert (
+        decisions >= 6 and np.array_equal(a, b) and a[0] == a[1]
+    )  # same weights, same episodes: same score
     assert agent.actor.prior_weights.tolist() == [2.0, 0.0]  # the agent is left alone
     from cso_tutorial.cso.search import _model_env
 
-    steps, reached = model_steps_to(agent, _model_env("depth"), episodes[0][0].floorplan(), 7)
+    steps, reached, _ = model_steps_to(agent, _model_env("depth"), episodes[0][0].floorplan(), 7)
     assert (
         reached
         and steps

@@ -45,33 +45,38 @@ def _model_env(sensor: str):
 
 def model_steps_to(
     agent: CsoAgent, env, plan, reset_seed: int, target: float = 0.95
-) -> tuple[int, bool]:
+) -> tuple[int, bool, int]:
     """Local steps the deterministic ``agent`` needs to ``target`` coverage in ``env`` (a
     :class:`~cso_tutorial.exploration.decision_model.ModelRolloutEnv`) from ``reset_seed``'s
-    start; ``(steps, reached)``, the episode's local steps if it never gets there."""
+    start: ``(steps, reached, decisions)``, the episode's local steps if it never gets there,
+    and the global decisions taken."""
     obs, info = env.reset(seed=reset_seed, options={"plan": plan})
+    decisions = 0
     if info["coverage"] >= target:
-        return 0, True
+        return 0, True, decisions
     while np.asarray(obs["action_mask"]).any():
         obs, _, terminated, truncated, info = env.step(agent.act({k: obs[k] for k in GRAPH_KEYS}))
+        decisions += 1
         curve = info["local_curve"]
         hit = np.flatnonzero(np.asarray(curve["coverage"]) >= target)
         if hit.size:
-            return int(np.asarray(curve["step"])[hit[0]]), True
+            return int(np.asarray(curve["step"])[hit[0]]), True, decisions
         if terminated or truncated:
             break
-    return int(info["steps"]), False
+    return int(info["steps"]), False, decisions
 
 
-def _run_candidate(job: tuple) -> int:
+def _run_candidate(job: tuple) -> tuple[int, int]:
     agent_config, state, weights, scene, reset_seed, sensor = job
     torch.set_num_threads(1)
     agent = CsoAgent(CsoAgentConfig.from_dict(agent_config))
     agent.load_state_dict(state)
     with torch.no_grad():
         agent.actor.prior_weights.copy_(torch.as_tensor(weights, dtype=torch.float32))
-    steps, _ = model_steps_to(agent.eval(), _model_env(sensor), scene.floorplan(), reset_seed)
-    return steps
+    steps, _, decisions = model_steps_to(
+        agent.eval(), _model_env(sensor), scene.floorplan(), reset_seed
+    )
+    return steps, decisions
 
 
 def score_weights(
@@ -80,9 +85,9 @@ def score_weights(
     episodes: list[tuple[Scene, int]],
     sensor: str,
     workers: int = 1,
-) -> np.ndarray:
+) -> tuple[np.ndarray, int]:
     """Mean model steps to 95 % of each weight pair of ``candidates`` (``(P, 2)``) over the same
-    ``(scene, reset_seed)`` episodes; ``(P,)``."""
+    ``(scene, reset_seed)`` episodes, ``(P,)``, and the decisions run in all."""
     cfg = agent.config.to_dict()
     state = {k: v.detach().clone() for k, v in agent.state_dict().items()}
     jobs = [
@@ -90,8 +95,9 @@ def score_weights(
         for w in candidates
         for scene, seed in episodes
     ]
-    steps = np.asarray(_map(_run_candidate, jobs, workers), float)
-    return steps.reshape(len(candidates), len(episodes)).mean(axis=1)
+    results = _map(_run_candidate, jobs, workers)
+    steps = np.asarray([r[0] for r in results], float)
+    return steps.reshape(len(candidates), len(episodes)).mean(axis=1), sum(r[1] for r in results)
 
 
 def cem_generation(

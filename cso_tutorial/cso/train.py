@@ -693,7 +693,7 @@ def _new_run(config: TrainConfig, out: Path, command: str, progress: bool) -> _R
 
 SEARCH_DIR, SEARCH_LOG = "search", "search_log.csv"
 SEARCH_COLUMNS = ["generation", "mean_a", "mean_b", "std_a", "std_b", "best_model_steps"]
-SEARCH_COLUMNS += ["mean_model_steps", "val_steps_to_95", "kept", "seconds"]
+SEARCH_COLUMNS += ["mean_model_steps", "decisions", "val_steps_to_95", "kept", "seconds"]
 
 
 def search_episodes(config: TrainConfig, generation: int) -> list[tuple[Scene, int]]:
@@ -731,21 +731,26 @@ def _search_stage(run: _Run, progress: bool) -> list[dict]:
             saved = json.loads(path.read_text())
             new_mean, new_std = np.asarray(saved["mean"]), np.asarray(saved["std"])
             scores = np.asarray(saved["scores"])
+            record = saved
         else:
             rng = np.random.default_rng([config.seed, 5_000_000 + g])
             episodes = search_episodes(config, g)
+            counted = []
+
+            def score(c, e=episodes, counted=counted):
+                steps, decisions = score_weights(agent, c, e, config.sensor, config.workers)
+                counted.append(decisions)
+                return steps
+
             new_mean, new_std, cands, scores = cem_generation(
-                mean,
-                std,
-                rng,
-                config.search_population,
-                lambda c, e=episodes: score_weights(agent, c, e, config.sensor, config.workers),
+                mean, std, rng, config.search_population, score
             )
             record = dict(
                 mean=new_mean.tolist(),
                 std=new_std.tolist(),
                 candidates=cands.tolist(),
                 scores=scores.tolist(),
+                decisions=int(sum(counted)),
             )
             path.write_text(json.dumps(record))
         row = dict(
@@ -756,6 +761,7 @@ def _search_stage(run: _Run, progress: bool) -> list[dict]:
             std_b=float(new_std[1]),
             best_model_steps=float(scores.min()),
             mean_model_steps=float(scores[0]),
+            decisions=record["decisions"],
             val_steps_to_95="",
             kept="",
             seconds=time.perf_counter() - t0,
