@@ -313,3 +313,46 @@ def test_an_out_folder_that_is_a_file_fails_before_any_work(tmp_path, capsys):
     argv = ["evaluate", "--policies", "random", "--scenes", "1", "--max-steps", "1"]
     assert main([*argv, "--workers", "1", "--no-gifs", "--out", str(out)]) == 2
     assert "--out" in capsys.readouterr().err and out.read_text() == "not a folder"
+
+
+def test_evaluate_runs_a_named_checkpoint_in_spawned_workers(tmp_path, capsys):
+    from cso_tutorial.cso.actor import ActorConfig
+    from cso_tutorial.cso.agents import CsoAgent, CsoAgentConfig
+    from cso_tutorial.cso.checkpoint import save_checkpoint
+
+    ckpt = tmp_path / "blend"
+    save_checkpoint(ckpt, CsoAgent(CsoAgentConfig(actor=ActorConfig(prior="greedy-mix"))))
+    out = tmp_path / "ev"
+    argv = ["evaluate", "--split", "val", "--scenes", "2", "--episodes", "1", "--no-gifs"]
+    argv += ["--policies", "greedy-info", "--workers", "2", "--out", str(out)]
+    assert main([*argv, "--checkpoint", f"blend={ckpt}"]) == 0
+    got = {(r["policy"], r["scene"]): r for r in rows(out / "episodes.csv")}
+    assert len(got) == 4
+    for scene in {s for _, s in got}:  # the untrained blend is exactly Greedy-Info
+        a, b = got[("blend", scene)], got[("greedy-info", scene)]
+        assert a["steps_to_95"] == b["steps_to_95"] and a["final_coverage"] == b["final_coverage"]
+    capsys.readouterr()
+    for spec, message in (
+        ("blend", "must be NAME=DIR"),
+        (f"greedy-info={ckpt}", "the name 'greedy-info' is taken"),
+        (f"x={tmp_path / 'none'}", "no CSO checkpoint in"),
+    ):
+        assert main([*argv, "--checkpoint", spec]) == 2
+        assert message in capsys.readouterr().err
+
+
+def test_the_ablation_counts_every_stage_s_experience(tmp_path):
+    import json
+
+    from cso_tutorial.commands.cso_ablation import ROWS, experience
+
+    run = tmp_path / "row"
+    run.mkdir()
+    meta = {"dagger": [{"labels_total": 0, "seconds": 1.0}, {"labels_total": 30, "seconds": 9.5}]}
+    meta.update(bc={"bc_decisions": 7, "seconds": 2.0})
+    meta["search"] = [{"decisions": 100, "seconds": 4.0}, {"seconds": 6.0}]
+    (run / "config.json").write_text(json.dumps(meta))
+    with (run / "train_log.csv").open("w") as f:
+        f.write("update,samples,seconds\n1,10,3.0\n2,12,5.5\n")
+    assert experience(run) == (10 + 12 + 30 + 7 + 100, 5.5 + 9.5 + 2.0 + 6.0)
+    assert all(isinstance(what, str) and args for what, args in ROWS.values())

@@ -100,8 +100,9 @@ def _read(path: Path) -> list[dict]:
 
 
 def experience(run: Path) -> tuple[int, float]:
-    """``(decisions, wall seconds)`` of a finished ``train-cso`` run: PPO transitions plus
-    DAgger labels plus behaviour-cloned decisions, and the time of all three stages."""
+    """``(decisions, wall seconds)`` of a finished ``train-cso`` run: PPO transitions, DAgger
+    labels, behaviour-cloned decisions and the search's model decisions, and the time of all
+    four stages."""
     config = json.loads((run / "config.json").read_text())
     log = _read(run / "train_log.csv")
     decisions = sum(int(r["samples"]) for r in log)
@@ -110,6 +111,10 @@ def experience(run: Path) -> tuple[int, float]:
     if dagger:
         decisions += int(dagger[-1]["labels_total"])
         seconds += float(dagger[-1]["seconds"])
+    search = config.get("search") or []
+    if search:
+        decisions += sum(int(r.get("decisions") or 0) for r in search)
+        seconds += max(float(r["seconds"]) for r in search)
     bc = config.get("bc") or {}
     decisions += int(bc.get("bc_decisions", 0))
     seconds += float(bc.get("seconds", 0.0))
