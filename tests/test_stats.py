@@ -122,3 +122,19 @@ def test_paired_table_by_category_marks_privileged_policies():
     cov = table[("oracle", "all", "final_coverage")]
     assert cov["mean_diff"] == 0.01 and cov["verdict"] == NO_DIFFERENCE  # resamples of (0, 0.02)
     assert paired_table([r for r in rows if r["policy"] == "oracle"]) == []  # no baseline
+
+
+def test_training_seeds_pool_per_scene_and_start():
+    from cso_tutorial.evaluation.stats import pool_training_seeds
+
+    rows = [
+        {"policy": "s0", "scene": "a", "seed": 0, "category": "small", "steps_to_95": 10},
+        {"policy": "s1", "scene": "a", "seed": 0, "category": "small", "steps_to_95": 14},
+        {"policy": "s0", "scene": "b", "seed": 0, "category": "large", "steps_to_95": 30},
+        {"policy": "s1", "scene": "b", "seed": 0, "category": "large", "steps_to_95": ""},
+        {"policy": "s0", "scene": "c", "seed": 1, "category": "large", "steps_to_95": 5},
+        {"policy": "gi", "scene": "a", "seed": 0, "category": "small", "steps_to_95": 99},
+    ]
+    pooled = pool_training_seeds(rows, ["s0", "s1"], "cso", ["steps_to_95"])
+    assert [(r["scene"], r["steps_to_95"]) for r in pooled] == [("a", 12.0), ("b", "")]
+    assert {r["policy"] for r in pooled} == {"cso"}

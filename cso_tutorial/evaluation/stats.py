@@ -13,7 +13,7 @@ not independent draws (treating them as such would shrink the interval).
 from __future__ import annotations
 
 from collections import defaultdict
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -181,3 +181,32 @@ def paired_difference(
         relative_hi=rel_hi,
         verdict=verdict(lo, hi, lower_is_better),
     )
+
+
+def pool_training_seeds(
+    rows: Iterable[Mapping], policies: Sequence[str], name: str, metrics: Sequence[str]
+) -> list[dict]:
+    """Episode rows of a virtual policy ``name``: per (scene, start), the mean over the training
+    seeds ``policies`` (one registered checkpoint each) of every metric in ``metrics``.
+
+    A learned result is a distribution over training seeds: pooled this way, the paired
+    difference to a baseline (:func:`paired_difference`) averages the seeds within each scene,
+    so the interval over scenes holds the seeds' spread too. An episode that one seed did not
+    run is left out; a missing value at any seed leaves that metric empty (never reached).
+    """
+    by_key: dict[tuple[str, str], dict[str, Mapping]] = defaultdict(dict)
+    for row in rows:
+        if row["policy"] in policies:
+            by_key[(row["scene"], str(row["seed"]))][row["policy"]] = row
+    out = []
+    for (scene, seed), got in sorted(by_key.items()):
+        if len(got) != len(policies):
+            continue
+        first = next(iter(got.values()))
+        pooled = {"policy": name, "scene": scene, "seed": seed, "category": first["category"]}
+        for metric in metrics:
+            values = [got[p].get(metric) for p in policies]
+            missing = any(v in (None, "") for v in values)
+            pooled[metric] = "" if missing else float(np.mean([float(v) for v in values]))
+        out.append(pooled)
+    return out
