@@ -356,3 +356,41 @@ def test_the_ablation_counts_every_stage_s_experience(tmp_path):
         f.write("update,samples,seconds\n1,10,3.0\n2,12,5.5\n")
     assert experience(run) == (10 + 12 + 30 + 7 + 100, 5.5 + 9.5 + 2.0 + 6.0)
     assert all(isinstance(what, str) and args for what, args in ROWS.values())
+
+
+def test_replace_drops_a_policy_s_episodes_and_runs_them_again(tmp_path, capsys):
+    out = tmp_path / "ev"
+    argv = ["evaluate", "--split", "val", "--scenes", "1", "--episodes", "1", "--no-gifs"]
+    argv += ["--policies", "greedy-info", "random", "--workers", "1", "--out", str(out)]
+    argv += ["--max-steps", "60"]
+    assert main(argv) == 0
+    before = {r["policy"]: r for r in rows(out / "episodes.csv")}
+    curves = len(rows(out / "curves.csv"))
+    assert main([*argv, "--replace", "random"]) == 0
+    assert "dropped 1 earlier episodes of random" in capsys.readouterr().out
+    after = rows(out / "episodes.csv")
+    assert sorted(r["policy"] for r in after) == ["greedy-info", "random"]  # run again, once
+    assert {r["policy"]: r for r in after}["greedy-info"] == before["greedy-info"]
+    assert len(rows(out / "curves.csv")) == curves
+    keys = {r["key"] for r in after}
+    assert {p.stem for p in (out / "trajectories").glob("*.npy")} == keys
+    assert main([*argv, "--replace", "oracle"]) == 2
+    assert "not among the policies" in capsys.readouterr().err
+
+
+def test_cso_ablation_trains_a_row_evaluates_it_and_writes_the_table(tmp_path, monkeypatch, capsys):
+    from cso_tutorial.commands import cso_ablation
+
+    tiny = ["--dagger-rounds", "1", "--dagger-episodes", "1", "--dagger-expert", "greedy-dist"]
+    tiny += ["--episodes", "0", "--val-every", "0", "--val-scenes", "1", "--max-local-steps", "80"]
+    monkeypatch.setattr(cso_ablation, "ROWS", {"tiny": ("a tiny DAgger row", tiny)})
+    argv = ["cso-ablation", "--out", str(tmp_path / "table"), "--runs", str(tmp_path / "runs")]
+    argv += ["--val-scenes", "1", "--workers", "1"]
+    assert main(argv) == 0
+    table = rows(tmp_path / "table" / "table.csv")
+    assert [r["row"] for r in table] == ["tiny", "greedy-dist"]
+    assert int(table[0]["decisions"]) > 0 and table[0]["scenes"] == "1"
+    assert (tmp_path / "runs" / "tiny" / "dagger_log.csv").is_file()
+    first = (tmp_path / "table" / "table.csv").read_text()
+    assert main(argv) == 0  # trained and evaluated already: the same table, nothing re-run
+    assert (tmp_path / "table" / "table.csv").read_text() == first

@@ -154,3 +154,19 @@ def test_explore_covers_the_shipped_slam_like_map(tmp_path):
         == 0
     )
     assert json.loads((tmp_path / "summary.json").read_text())["final_coverage"] >= 0.95
+
+
+def test_the_default_policy_follows_the_shipped_results_of_the_regime(tmp_path, monkeypatch):
+    from cso_tutorial import settings
+    from cso_tutorial.commands import explore as explore_cmd
+
+    folder = tmp_path / "results" / "exploration" / "depth"
+    folder.mkdir(parents=True)
+    monkeypatch.setattr(settings, "data_dir", lambda: tmp_path)
+    header = "policy,privileged,baseline,category,metric,verdict\n"
+    for verdict, expect in (("better", "cso"), ("no difference measured", "greedy-dist")):
+        (folder / "paired.csv").write_text(
+            header + f"cso,False,greedy-info,all,steps_to_95,{verdict}\n"
+        )
+        assert explore_cmd.default_policy("depth") == expect
+    assert explore_cmd.default_policy("lidar") == "greedy-dist"  # no results there

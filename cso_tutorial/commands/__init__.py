@@ -14,5 +14,6 @@ COMMAND_MODULES = [
     "cso_tutorial.commands.train_cso",  # train-cso
     "cso_tutorial.commands.evaluate",  # evaluate
     "cso_tutorial.commands.cso_ablation",  # cso-ablation
+    "cso_tutorial.commands.ship_cso",  # ship-cso
     "cso_tutorial.commands.readme",  # readme
 ]

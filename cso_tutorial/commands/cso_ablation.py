@@ -40,41 +40,40 @@ PPO = [
     "--val-scenes",
     "8",
 ]
-#: DAgger rows: the oracle labels, two rounds, no PPO.
-DAGGER = ["--dagger-rounds", "2", "--dagger-episodes", "12", "--episodes", "0", "--val-every", "0"]
+#: DAgger rows: the oracle labels one round of training episodes, no PPO.
+DAGGER = ["--dagger-rounds", "1", "--dagger-episodes", "10", "--episodes", "0", "--val-every", "0"]
+#: The shipped recipe (``data/checkpoints/cso``): the blend search alone, no PPO.
+SEARCH = ["--prior", "greedy-mix", "--search-generations", "5", "--search-population", "8"]
+SEARCH += ["--search-episodes", "8", "--episodes", "0", "--val-every", "0", "--val-scenes", "12"]
 
 #: row name -> (what it tests, train-cso arguments).
 ROWS: dict[str, tuple[str, list[str]]] = {
     "ppo-scratch": (
         "PPO from random weights (the CSO paper's recipe), time reward",
-        [*PPO, "--prior", "none", "--reward", "time", "--episodes", "160"],
-    ),
-    "ppo-scratch-area": (
-        "PPO from random weights, the area reward",
-        [*PPO, "--prior", "none", "--reward", "area", "--episodes", "160"],
+        [*PPO, "--prior", "none", "--reward", "time", "--episodes", "100"],
     ),
     "bc-greedy-info+ppo": (
         "cloning Greedy-Info, then PPO, time reward",
         [*PPO, "--prior", "none", "--bc-policy", "greedy-info", "--reward", "time"]
-        + ["--episodes", "160"],
+        + ["--episodes", "100"],
     ),
     "prior-info+dagger": (
-        "Greedy-Info prior + DAgger on the oracle's labels",
+        "Greedy-Info prior + DAgger on the oracle's labels (the GNN residual learns)",
         [*DAGGER, "--prior", "greedy-info"],
-    ),
-    "prior-mix+dagger": (
-        "learned greedy blend + DAgger on the oracle's labels",
-        [*DAGGER, "--prior", "greedy-mix"],
     ),
     "prior-mix+ppo": (
         "learned greedy blend + PPO, time reward",
         [*PPO, "--prior", "greedy-mix", "--prior-lr-scale", "10", "--reward", "time"]
-        + ["--episodes", "240"],
+        + ["--episodes", "100"],
     ),
     "prior-mix+ppo-area": (
         "learned greedy blend + PPO, the area reward",
         [*PPO, "--prior", "greedy-mix", "--prior-lr-scale", "10", "--reward", "area"]
-        + ["--episodes", "240"],
+        + ["--episodes", "100"],
+    ),
+    "prior-mix+search": (
+        "learned greedy blend, cross-entropy search of its weights (the shipped recipe)",
+        SEARCH,
     ),
 }
 BASELINES = ("greedy-info", "greedy-dist")
@@ -192,7 +191,8 @@ def cso_ablation(args: argparse.Namespace) -> int:
                 raise ValueError(f"row {name}: train-cso failed")
             commands.append({"row": name, "argv": argv, "wall_s": time.perf_counter() - t0})
     trained = [n for n in rows if (runs / n / "config.json").exists()]
-    argv = ["evaluate", "--split", "val", "--episodes", "1", "--sensor", "depth"]
+    argv = ["evaluate", "--split", "val", "--scenes", str(args.val_scenes), "--episodes", "1"]
+    argv += ["--sensor", "depth"]
     argv += ["--policies", *BASELINES, "--workers", str(args.workers), "--no-gifs"]
     argv += ["--out", str(val)]
     for name in trained:
@@ -220,4 +220,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--runs", default="runs/cso_ablation", help="training runs folder")
     p.add_argument("--seed", type=int, default=0, help="training seed of every row (default 0)")
     p.add_argument("--workers", type=int, default=2, help="evaluation workers (default 2)")
+    p.add_argument(
+        "--val-scenes", type=int, default=29, help="validation scenes evaluated (default all 29)"
+    )
     p.set_defaults(func=cso_ablation)

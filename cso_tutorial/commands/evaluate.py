@@ -80,6 +80,10 @@ def check_counts(args: argparse.Namespace) -> None:
             raise ValueError(f"{option} must be an integer >= 1, got {value}")
 
 
+#: Names ``--checkpoint`` registered in this process, and their folders.
+_CHECKPOINTS: dict[str, str] = {}
+
+
 def register_checkpoints(specs: list[str] | None) -> list[str]:
     """Register each ``NAME=DIR`` of ``--checkpoint`` as a policy: the CSO checkpoint in
     ``DIR`` under the name ``NAME``; returns the names.
@@ -98,11 +102,13 @@ def register_checkpoints(specs: list[str] | None) -> list[str]:
         name, sep, folder = spec.partition("=")
         if not sep or not name or not folder:
             raise ValueError(f"--checkpoint must be NAME=DIR, got {spec!r}")
-        if name in POLICIES or name in names:
+        again = _CHECKPOINTS.get(name) == str(Path(folder).resolve())  # same call, same process
+        if (name in POLICIES and not again) or name in names:
             raise ValueError(f"--checkpoint: the name {name!r} is taken; choose another")
         if not (Path(folder) / "config.json").is_file():
             raise ValueError(f"--checkpoint {spec}: no CSO checkpoint in {folder} (config.json)")
         register_policy(name, functools.partial(make_cso_policy, checkpoint=folder))
+        _CHECKPOINTS[name] = str(Path(folder).resolve())
         names.append(name)
     return names
 
@@ -136,6 +142,14 @@ def evaluate(args: argparse.Namespace) -> int:
     out = check_output_dir(args.out, "--out")  # after the inputs: a typo leaves no folder
     check_results_folder(out)
     check_folder_sensor(out, args.sensor)
+    if args.replace:
+        from ..evaluation.runner import drop_policies
+
+        unknown = sorted(set(args.replace) - set(policies))
+        if unknown:
+            raise ValueError(f"--replace {unknown}: not among the policies evaluated now")
+        dropped = drop_policies(out, args.replace)
+        print(f"--replace: dropped {dropped} earlier episodes of {', '.join(args.replace)}")
     t0 = time.perf_counter()
     ran = run_tasks(tasks, out, workers=args.workers)
     wall = time.perf_counter() - t0
@@ -174,6 +188,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="append",
         metavar="NAME=DIR",
         help="also evaluate the CSO checkpoint in DIR, as the policy NAME (repeatable)",
+    )
+    p.add_argument(
+        "--replace",
+        nargs="+",
+        metavar="POLICY",
+        help="drop these policies' earlier episodes from --out first, so they run again "
+        "(a retrained checkpoint under the same name)",
     )
     p.add_argument("--split", default="test", choices=("train", "val", "test", "none"))
     p.add_argument(

@@ -28,10 +28,10 @@ from .maps import DEFAULT_MAP, add_map_arguments, plan_from_args
 
 CSV_COLUMNS = ("step", "explored_m2", "coverage", "path_m")
 DEFAULT_OUT = "out/explore"
-#: "Best available" order for ``explore`` without ``--policy``: the first registered name wins.
-#: Greedy-Dist stays first: the shipped CSO checkpoint ties it on the 29 test scenes (see
-#: ``data/results/exploration``), so it is not the default.
-PREFERENCE = ("greedy-dist", "cso")
+#: The default of ``explore`` without ``--policy``: Greedy-Dist, or the shipped CSO checkpoint in
+#: a regime where the shipped test results (``data/results/exploration/<regime>/paired.csv``)
+#: say CSO needs fewer steps to 95 % than Greedy-Info (the paired interval excluding zero).
+FALLBACK_POLICY, LEARNED_POLICY = "greedy-dist", "cso"
 
 
 def add_sensor_argument(p: argparse.ArgumentParser, default: str = "lidar") -> None:
@@ -49,12 +49,33 @@ def add_sensor_argument(p: argparse.ArgumentParser, default: str = "lidar") -> N
     )
 
 
-def default_policy() -> str:
-    """The first name of :data:`PREFERENCE` that is registered."""
+def cso_beats_greedy_info(sensor: str) -> bool:
+    """Whether the shipped results of regime ``sensor`` have CSO better than Greedy-Info in
+    steps to 95 % over all scenes (False when the file or the row is missing)."""
+    from ..evaluation.report import read_csv
+    from ..settings import data_dir
+
+    path = data_dir() / "results" / "exploration" / sensor / "paired.csv"
+    if not path.is_file():
+        return False
+    return any(
+        r["policy"] == LEARNED_POLICY
+        and r["baseline"] == "greedy-info"
+        and r["category"] == "all"
+        and r["metric"] == "steps_to_95"
+        and r["verdict"] == "better"
+        for r in read_csv(path)
+    )
+
+
+def default_policy(sensor: str = "lidar") -> str:
+    """CSO where it is registered and beats Greedy-Info in regime ``sensor``
+    (:func:`cso_beats_greedy_info`), else Greedy-Dist."""
     from ..exploration.policies import policy_names
 
-    names = policy_names()
-    return next((name for name in PREFERENCE if name in names), names[0])
+    if LEARNED_POLICY in policy_names() and cso_beats_greedy_info(sensor):
+        return LEARNED_POLICY
+    return FALLBACK_POLICY
 
 
 def write_coverage_csv(result, path: Path) -> Path:
@@ -77,7 +98,7 @@ def check_inputs(args: argparse.Namespace):
     """
     from ..exploration.policies import check_policy_name
 
-    name = check_policy_name(args.policy or default_policy())
+    name = check_policy_name(args.policy or default_policy(args.sensor))
     if args.max_steps is not None and args.max_steps < 1:
         raise ValueError(f"--max-steps must be >= 1, got {args.max_steps}")
     plan = plan_from_args(args, LIMO)
@@ -212,8 +233,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--policy",
-        help=f"one of {', '.join(policy_names())} (default: the first "
-        f"available of {', '.join(PREFERENCE)})",
+        help=f"one of {', '.join(policy_names())} (default: {LEARNED_POLICY} in a regime where "
+        f"its shipped test results beat Greedy-Info, else {FALLBACK_POLICY})",
     )
     add_sensor_argument(p)
     p.add_argument(

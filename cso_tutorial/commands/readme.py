@@ -86,7 +86,7 @@ def exploration_block(root: Path) -> str:
                 )
             )
             lines.append(
-                f"| {POLICY_NAMES.get(policy, policy)} | {row['episodes']} | "
+                f"| {display_name(policy)} | {row['episodes']} | "
                 f"{_fmt(row['final_coverage'], 3)} | {_fmt(row['steps_to_90'], 1)} | "
                 f"{_fmt(plan.get('mean_ms'), 1)} / {_fmt(plan.get('p95_ms'), 1)} | {versus} |"
             )
@@ -109,6 +109,63 @@ def exploration_block(root: Path) -> str:
     return "\n".join(parts)
 
 
+#: The shipped checkpoint's training seeds in the evaluation folders: the shipped one ("cso")
+#: and the other training seeds of the same command (``cso-seed<k>``).
+SEED_POLICY = re.compile(r"^cso(-seed\d+)?$")
+
+
+def display_name(policy: str) -> str:
+    """A table name for a registry or ``--checkpoint`` name."""
+    m = re.fullmatch(r"cso-seed(\d+)", policy)
+    if m:
+        return f"CSO (training seed {m.group(1)})"
+    return POLICY_NAMES.get(policy, policy)
+
+
+def cso_seeds_block(root: Path) -> str:
+    """Per regime: CSO over its training seeds (each, and pooled per scene and start) against
+    Greedy-Info and Greedy-Dist, steps to 95 % and final coverage."""
+    from ..evaluation.compare import regime_results
+    from ..evaluation.report import read_csv
+    from ..evaluation.stats import paired_difference, pool_training_seeds
+
+    lines = [
+        "| regime | CSO | against | steps to 95 %: relative difference [95 % interval] | "
+        "final coverage: difference [95 % interval] |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    metrics = ("steps_to_95", "final_coverage")
+    for regime, folder in regime_results(root):
+        rows = read_csv(folder / "episodes.csv")
+        seeds = sorted({r["policy"] for r in rows if SEED_POLICY.match(r["policy"])})
+        if not seeds:
+            continue
+        pooled = pool_training_seeds(rows, seeds, "pooled", metrics)
+        variants = [(s, display_name(s)) for s in seeds]
+        if len(seeds) > 1:
+            variants.append(("pooled", f"all {len(seeds)} training seeds, pooled"))
+        for name, label in variants:
+            for baseline in ("greedy-info", "greedy-dist"):
+                data = rows + pooled
+                steps = paired_difference(data, name, baseline, "steps_to_95")
+                cov = paired_difference(
+                    data, name, baseline, "final_coverage", lower_is_better=False
+                )
+                lines.append(
+                    f"| `{regime}` | {label} | {display_name(baseline)} | "
+                    f"{_pct(steps.relative)} % [{_pct(steps.relative_lo)}, "
+                    f"{_pct(steps.relative_hi)}]: {steps.verdict} | {cov.mean:+.4f} "
+                    f"[{cov.lo:+.4f}, {cov.hi:+.4f}]: {cov.verdict} |"
+                )
+    return "\n".join(lines) + "\n"
+
+
+def ablation_block(folder: Path) -> str:
+    """The ablation table (``table.md``, written by ``cso-ablation`` from its runs)."""
+    path = folder / "table.md"
+    return path.read_text().strip() + "\n" if path.is_file() else "(not run yet)\n"
+
+
 def navigation_block(folder: Path) -> str:
     """The study's table (``results.md``, itself generated from the run folders)."""
     return (folder / "results.md").read_text().strip() + "\n"
@@ -119,6 +176,8 @@ def generated_blocks() -> dict[str, str]:
     results = data_dir() / "results"
     return {
         "exploration": exploration_block(results / "exploration"),
+        "cso-seeds": cso_seeds_block(results / "exploration"),
+        "cso-ablation": ablation_block(results / "cso_ablation"),
         "navigation": navigation_block(results / "navigation"),
     }
 

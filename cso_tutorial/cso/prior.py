@@ -19,8 +19,9 @@ With ``prior = "greedy-mix"`` the base policy is a learned blend of both greedy 
 with ``a`` (starting at ``prior_scale``) and ``b`` (starting at 0) two parameters of the actor
 trained with the residual. Training still starts exactly at Greedy-Info, but the one direction
 that matters most in the depth regime (how much nearness should outweigh entropy: Greedy-Dist
-needs about 14 % fewer steps to 95 % there than Greedy-Info) is a single weight, which a few
-hundred labels fit, where the GNN residual would need far more to learn it from the edges.
+reaches 95 % coverage there in fewer steps than Greedy-Info) is a single weight, which a search
+(:mod:`~.search`) or a gradient can move directly, where the GNN residual would have to learn it
+from the edges.
 
 The prior reads the observation only, as every policy but the oracle does: the entropy feature
 of the frontier nodes (``nodes[:, f, 4]``, the entropy over the disc area, monotone in the

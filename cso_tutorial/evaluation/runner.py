@@ -421,6 +421,35 @@ def _drop_unfinished_curves(out: Path, done: set[str]) -> None:
             f.write(_csv_text(CURVE_COLUMNS, keep, header=True))
 
 
+def drop_policies(out: Path, policies: Sequence[str]) -> int:
+    """Remove every episode of ``policies`` from the results folder ``out`` (its rows in
+    ``episodes.csv`` and ``curves.csv``, its trajectory, decision and GIF files), so that a
+    retrained checkpoint under the same name runs again; returns the episodes removed.
+    ``episodes.csv`` is rewritten first: a stop half-way leaves orphan files, never a row
+    without its curve."""
+    out = Path(out)
+    path = out / "episodes.csv"
+    if _csv_header(path) is None:
+        return 0
+    check_results_folder(out)
+    drop = set(policies)
+    with path.open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    gone = [r for r in rows if r["policy"] in drop]
+    if not gone:
+        return 0
+    with atomic_open(path, "w", newline="", encoding="utf-8") as f:
+        f.write(_csv_text(EPISODE_COLUMNS, [r for r in rows if r["policy"] not in drop], True))
+    _drop_unfinished_curves(out, {r["key"] for r in rows if r["policy"] not in drop})
+    for row in gone:
+        for sub in ("trajectories", "decisions"):
+            (out / sub / f"{row['key']}.npy").unlink(missing_ok=True)
+    for policy in drop:
+        for gif in (out / "gifs").glob(f"{policy}_*.gif"):
+            gif.unlink()
+    return len(gone)
+
+
 def _save_npy(path: Path, array: np.ndarray) -> None:
     with atomic_open(path, "wb") as f:
         np.save(f, array)
