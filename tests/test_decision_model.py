@@ -227,3 +227,16 @@ def test_errors_are_clear():
         model.step(1.5)
     with pytest.raises(ValueError, match="dt"):
         KinematicWorld(env.plan, env.config.robot, Lidar(YDLIDAR_X2L), 0.0, (1.0, 1.0, 0.0))
+
+
+@pytest.mark.parametrize("name", ["small-200", "middle-200"])
+def test_model_and_env_agree_on_a_greedy_info_episode_in_the_depth_regime(name):
+    """The depth regime, the one the learned policy is trained for in the model: seeded
+    Greedy-Info steps to 90 % within 5 % (or 2 local steps) of the pymunk env's."""
+    env = env_for(name, sensor="depth")
+    r = run_episode(env, GreedyInfoPolicy(), seed=0)
+    env.reset(seed=0)
+    step, cov, _ = model_greedy_episode(DecisionModel.from_env(env))
+    ours, theirs = first_step_at(step, cov, 0.90), r.steps_to(0.90)
+    assert ours is not None and theirs is not None
+    assert abs(ours - theirs) <= max(2, 0.05 * theirs), (ours, theirs)
