@@ -34,11 +34,11 @@ PPO = [
     "--update-epochs",
     "4",
     "--val-every",
-    "10",
+    "20",
     "--val-metric",
     "steps_to_95",
     "--val-scenes",
-    "8",
+    "4",
 ]
 #: DAgger rows: the oracle labels one round of training episodes, no PPO.
 DAGGER = ["--dagger-rounds", "1", "--dagger-episodes", "10", "--episodes", "0", "--val-every", "0"]
@@ -50,12 +50,13 @@ SEARCH += ["--search-episodes", "8", "--episodes", "0", "--val-every", "0", "--v
 ROWS: dict[str, tuple[str, list[str]]] = {
     "ppo-scratch": (
         "PPO from random weights (the CSO paper's recipe), time reward",
-        [*PPO, "--prior", "none", "--reward", "time", "--episodes", "100"],
+        [*PPO, "--prior", "none", "--reward", "time", "--episodes", "80"],
     ),
     "bc-greedy-info+ppo": (
         "cloning Greedy-Info, then PPO, time reward",
-        [*PPO, "--prior", "none", "--bc-policy", "greedy-info", "--reward", "time"]
-        + ["--episodes", "100"],
+        [*PPO, "--prior", "none", "--bc-policy", "greedy-info", "--bc-episodes", "20"]
+        + ["--reward", "time"]
+        + ["--episodes", "80"],
     ),
     "prior-info+dagger": (
         "Greedy-Info prior + DAgger on the oracle's labels (the GNN residual learns)",
@@ -64,12 +65,12 @@ ROWS: dict[str, tuple[str, list[str]]] = {
     "prior-mix+ppo": (
         "learned greedy blend + PPO, time reward",
         [*PPO, "--prior", "greedy-mix", "--prior-lr-scale", "10", "--reward", "time"]
-        + ["--episodes", "100"],
+        + ["--episodes", "80"],
     ),
     "prior-mix+ppo-area": (
         "learned greedy blend + PPO, the area reward",
         [*PPO, "--prior", "greedy-mix", "--prior-lr-scale", "10", "--reward", "area"]
-        + ["--episodes", "100"],
+        + ["--episodes", "80"],
     ),
     "prior-mix+search": (
         "learned greedy blend, cross-entropy search of its weights (the shipped recipe)",

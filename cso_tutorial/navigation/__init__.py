@@ -2,6 +2,11 @@
 
 ``import cso_tutorial`` registers ``cso_tutorial/ShortRangeNav-v0`` (hospital layouts, goal +
 lidar) and ``cso_tutorial/ShortRangeNavSimple-v0`` (empty room, goal only) with gymnasium.
+
+Opt-in: procedural layout splits that cannot be memorised (:mod:`.layouts`,
+``ShortRangeNavEnv(layout_split="train")``), potential-based shaping with the geodesic distance
+(:mod:`.shaping`, ``shaping_weight=``), and :func:`load_policy` (:mod:`.policy`), a trained model
+with its frame stack and normalisation that acts on the raw env's observations.
 """
 
 from .baseline import GapFollower
@@ -18,6 +23,9 @@ from .envs import (
 )
 from .evaluate import EpisodeResult, evaluate, run_episode, summarise
 from .hospital import generate_hospital, nav_masks
+from .layouts import LAYOUT_SPLITS, reset_cost_ms, split_layout_seed, split_of_seed
+from .policy import LoadedPolicy, ObsNormalisation, load_policy, save_normalisation, save_policy
+from .shaping import GeodesicPotential, PotentialShaping
 
 ENV_IDS = {
     "complex": "cso_tutorial/ShortRangeNav-v0",
@@ -28,9 +36,14 @@ __all__ = [
     "COLLISION_RANGE",
     "ENV_IDS",
     "GOAL_RADIUS",
+    "LAYOUT_SPLITS",
     "EpisodeResult",
     "GapFollower",
+    "GeodesicPotential",
+    "LoadedPolicy",
+    "ObsNormalisation",
     "Outcome",
+    "PotentialShaping",
     "ShortRangeNavBase",
     "ShortRangeNavEnv",
     "ShortRangeNavSimpleEnv",
@@ -38,8 +51,14 @@ __all__ = [
     "denormalise_action",
     "evaluate",
     "generate_hospital",
+    "load_policy",
     "nav_masks",
     "normalise_command",
+    "reset_cost_ms",
     "run_episode",
+    "save_normalisation",
+    "save_policy",
+    "split_layout_seed",
+    "split_of_seed",
     "summarise",
 ]

@@ -18,11 +18,20 @@ the evaluator reads (``success``, ``collision``, ``out_of_range``).
 Speed: the layouts are a fixed pool generated lazily (once per process, cached) and each env keeps
 one :class:`~cso_tutorial.world.World` per layout, so ``reset`` only samples poses and moves the
 robot. ``benchmarks/bench_nav.py`` prints steps per second.
+
+Two opt-in options, off by default (today's behaviour, bit for bit):
+
+* ``layout_split="train"`` (or ``"validation"``, ``"test"``): procedural layouts from the
+  disjoint seed ranges of :mod:`~cso_tutorial.navigation.layouts` instead of the fixed pool, which
+  a policy can memorise; generated when an episode first needs them, a few kept per env.
+* ``shaping_weight > 0``: potential-based shaping of the sparse reward with minus the geodesic
+  distance to the goal (:mod:`~cso_tutorial.navigation.shaping`), optionally annealed to zero.
 """
 
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from dataclasses import dataclass
 from enum import Enum
 from functools import lru_cache
@@ -36,6 +45,8 @@ from ..world.floorplan import OCCUPIED, FloorPlan
 from ..world.robots import PIONEER_3AT, PIONEER_LIDAR
 from ..world.sim import World
 from .hospital import PASS_CLEARANCE, NavMasks, generate_hospital, geodesic_from, nav_masks
+from .layouts import check_split, split_layout_seed, split_size
+from .shaping import EuclideanPotential, GeodesicPotential, PotentialShaping
 
 #: Any beam shorter than this (metres) is a collision (the short-range paper, section III.A).
 COLLISION_RANGE = 0.25
@@ -190,17 +201,29 @@ class ShortRangeNavBase(gym.Env):
     * ``_read_sensors()``: the lidar ranges after a step, metres (default: None, no lidar); and
       ``_min_range()``: the shortest of them (default: infinity).
     * ``_out_of_range()``: True to end the episode as :attr:`Outcome.OUT_OF_RANGE` (default never).
+    * ``_make_potential(goal)``: the episode's shaping potential ``Phi(x, y)`` (default: minus
+      the straight distance to the goal, the geodesic one in an empty room).
 
     A step drives the robot for ``DT`` seconds, reads the sensors, judges the :class:`Outcome`
-    (collision first, then goal, then out of range, then the step limit) and pays the reward.
+    (collision first, then goal, then out of range, then the step limit) and pays the reward:
+    the mode's reward plus, with ``shaping_weight > 0``, the potential-based term
+    ``w_t * (gamma * Phi(s') - Phi(s))`` (:class:`~cso_tutorial.navigation.shaping.
+    PotentialShaping`; ``Phi(s') = 0`` on a terminating step). ``total_steps`` counts the env's
+    steps over its life (the annealing clock; set it to resume an annealed run).
 
     Args:
         render_mode: ``None``, ``"rgb_array"`` or ``"human"``.
         reward_mode: ``"sparse"`` or ``"shaped"``.
         max_episode_steps: Step limit before truncation (>= 1).
+        shaping_weight: Weight of the potential-based term at the first step (0, the default:
+            off, and nothing is computed for it).
+        shaping_gamma: Its discount, in ``(0, 1]`` (the agent's own).
+        shaping_anneal_steps: None, or the env steps over which the weight falls linearly to 0
+            (0 from that step on).
 
     Raises:
-        ValueError: An argument outside the values above.
+        ValueError: An argument outside the values above, or ``shaping_weight > 0`` with
+            ``reward_mode="shaped"`` (two shapings of one reward: choose one).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
@@ -210,6 +233,10 @@ class ShortRangeNavBase(gym.Env):
         render_mode: str | None = None,
         reward_mode: str = "sparse",
         max_episode_steps: int = 300,
+        *,
+        shaping_weight: float = 0.0,
+        shaping_gamma: float = 0.99,
+        shaping_anneal_steps: int | None = None,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -220,6 +247,14 @@ class ShortRangeNavBase(gym.Env):
             raise ValueError(f"reward_mode must be one of {REWARD_MODES}, got {reward_mode!r}")
         if int(max_episode_steps) < 1:
             raise ValueError(f"max_episode_steps must be >= 1, got {max_episode_steps}")
+        self.shaping = PotentialShaping(
+            float(shaping_weight), float(shaping_gamma), shaping_anneal_steps
+        )
+        if self.shaping.enabled and reward_mode == "shaped":
+            raise ValueError(
+                "shaping_weight > 0 shapes the sparse reward; reward_mode='shaped' already adds "
+                "progress shaping: use one of them"
+            )
         self.render_mode = render_mode
         self.reward_mode = reward_mode
         self.max_episode_steps = int(max_episode_steps)
@@ -236,6 +271,11 @@ class ShortRangeNavBase(gym.Env):
         self._dist = self._start_dist = float("nan")
         self._fig = None
         self._trail: list[tuple[float, float]] = []
+        self.total_steps = 0  # env steps over the env's life: the annealing clock
+        self._potential = None  # the episode's Phi(x, y), when shaping is paid
+        self._phi = float("nan")  # Phi at the current pose
+        self._seeded = False  # the current reset was given a seed
+        self._reset_options: dict[str, Any] = {}
 
     # ------------------------------------------------------------------------------- hooks
     def _make_world(self, k: int) -> World:
@@ -259,6 +299,15 @@ class ShortRangeNavBase(gym.Env):
     def _draw_sensor(self, ax) -> None:
         """Draw what the sensor sees on ``ax`` (default: nothing)."""
 
+    def _make_potential(self, goal: tuple[float, float]):
+        """The episode's shaping potential ``Phi(x, y)`` in metres (default: straight distance)."""
+        return EuclideanPotential(goal)
+
+    @property
+    def shaping_weight(self) -> float:
+        """Weight of the shaping term on the next step (0 when shaping is off or annealed)."""
+        return self.shaping.weight_at(self.total_steps)
+
     # ---------------------------------------------------------------------------- episodes
     def _world(self, k: int) -> World:
         """The world of layout ``k``, built by ``_make_world`` on first use."""
@@ -273,10 +322,14 @@ class ShortRangeNavBase(gym.Env):
         super().reset(seed=seed)
         if seed is not None:
             self._worlds.clear()  # fresh pymunk spaces: bit-exact seeded episodes
+        self._seeded = seed is not None
+        self._reset_options = dict(options or {})
         episode = self._sample_episode()
         self._begin(episode)
         obs = self._observe(episode.pose)
         info = self._info(Outcome.RUNNING, beam_collision=False, contact=False)
+        if self.shaping.enabled:
+            info.update(self._start_shaping(episode.pose))
         if self.render_mode == "human":
             self.render()
         return obs, info
@@ -294,6 +347,35 @@ class ShortRangeNavBase(gym.Env):
         self._path = 0.0
         self._dist = self._start_dist = math.hypot(goal[0] - pose[0], goal[1] - pose[1])
         self._trail = [(pose[0], pose[1])]
+
+    def _start_shaping(self, pose: tuple[float, float, float]) -> dict[str, float]:
+        """Build the episode's potential (skipped once the weight has annealed to 0).
+
+        Returns:
+            The shaping keys of the reset's ``info``: ``potential`` (``Phi(s_0)``, metres; NaN
+            when skipped), ``shaping`` (0) and ``shaping_weight``.
+        """
+        weight = self.shaping_weight
+        self._potential = self._make_potential(self.goal) if weight > 0 else None
+        self._phi = float("nan") if self._potential is None else self._potential(*pose[:2])
+        return {"potential": self._phi, "shaping": 0.0, "shaping_weight": weight}
+
+    def _shape(self, outcome: Outcome, pose: tuple[float, float, float]) -> dict[str, float]:
+        """The shaping of the step just taken, ``F = gamma * Phi(s') - Phi(s)`` (0 without a
+        potential), with ``Phi(s') = 0`` if ``outcome`` terminates the episode.
+
+        Returns:
+            The step's shaping ``info`` keys: ``potential`` (``Phi`` at the new pose, metres,
+            never zeroed), ``shaping`` (``F``, unweighted) and ``shaping_weight`` (``w_t``); the
+            reward gets ``shaping_weight * shaping``.
+        """
+        weight = self.shaping_weight
+        if self._potential is None:
+            return {"potential": float("nan"), "shaping": 0.0, "shaping_weight": weight}
+        phi = self._potential(pose[0], pose[1])
+        term = self.shaping.term(self._phi, phi, outcome.terminated)
+        self._phi = phi
+        return {"potential": phi, "shaping": term, "shaping_weight": weight}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self.world is None:
@@ -313,6 +395,10 @@ class ShortRangeNavBase(gym.Env):
         outcome = self._judge(beam_collision=beam, contact=contact)
         reward = self._reward(outcome, progress=prev - self._dist)
         info = self._info(outcome, beam_collision=beam, contact=contact)
+        if self.shaping.enabled:
+            info.update(self._shape(outcome, pose))
+            reward += info["shaping_weight"] * info["shaping"]
+        self.total_steps += 1
         if self.render_mode == "human":
             self.render()
         return obs, reward, outcome.terminated, outcome.truncated, info
@@ -476,6 +562,15 @@ class ShortRangeNavEnv(ShortRangeNavBase):
     plus the same terminal +1 / -1. The shaped return of an episode is therefore
     ``0.1 * (d_0 - d_T)`` plus the terminal term.
 
+    Potential-based shaping (``shaping_weight = w > 0``, with ``reward_mode="sparse"``; Ng,
+    Harada and Russell 1999): each step adds ``w_t * (gamma * Phi(s') - Phi(s))`` with
+    ``Phi = -D``, ``D`` the geodesic distance (metres, around the obstacles, Fast Marching from
+    the goal once per episode, :class:`~cso_tutorial.navigation.shaping.GeodesicPotential`), and
+    ``Phi(s') = 0`` on the step that terminates the episode, so the optimal policies are the
+    sparse task's. ``w_t`` is ``w``, or falls linearly to 0 over ``shaping_anneal_steps`` env
+    steps. ``info`` then also holds ``potential`` (``Phi`` at the pose), ``shaping`` (the
+    unweighted term) and ``shaping_weight`` (``w_t``).
+
     ## Starting State
 
     A layout drawn uniformly from the pool; the start is a cell centre with clearance >= 0.45 m
@@ -489,6 +584,16 @@ class ShortRangeNavEnv(ShortRangeNavBase):
     wall whose door is far away are excluded (they need a map, not a reactive policy). All draws
     come from ``self.np_random``.
 
+    Layouts: the fixed pool (default: ``n_layouts`` layouts, hospital seeds ``layout_seed + k``,
+    built once per process), or with ``layout_split`` the split's procedural layouts (hospital
+    seeds of :data:`~cso_tutorial.navigation.layouts.LAYOUT_SPLITS`, disjoint between train,
+    validation and test and from the fixed pools; generated on first use, the last
+    ``LAYOUT_CACHE`` kept). A seeded reset always draws its layout; an unseeded one keeps the
+    current layout for ``episodes_per_layout`` episodes in all (1: a new draw every episode).
+    A split layout without a start/goal pair is skipped for another draw.
+    ``reset(options={"layout": k})`` forces layout ``k`` (0-based in the pool or split).
+    ``hospital_seed`` is the current layout's hospital seed.
+
     ## Episode End
 
     Terminated: the goal is reached (robot centre within 0.40 m, ``info["success"]``), or a
@@ -499,7 +604,8 @@ class ShortRangeNavEnv(ShortRangeNavBase):
     (default 300, the episode length the paper's A2C plateaus at, Fig. 9) steps without
     termination. ``info["outcome"]`` is the step's :class:`Outcome`; ``info`` also holds
     ``distance_to_goal``, ``start_distance``, ``path_length``, ``geodesic_distance`` (metres),
-    ``min_range`` (shortest beam, metres) and ``layout`` (index in the pool).
+    ``min_range`` (shortest beam, metres) and ``layout`` (index in the pool or split), plus the
+    shaping keys of Rewards when shaping is on.
 
     ## Arguments
 
@@ -507,37 +613,70 @@ class ShortRangeNavEnv(ShortRangeNavBase):
       (a matplotlib window, redrawn each step).
     * ``reward_mode``: ``"sparse"`` or ``"shaped"`` (see Rewards).
     * ``max_episode_steps``: step limit before truncation.
-    * ``n_layouts``: size of the layout pool; layout k is ``generate_hospital(layout_seed + k)``.
-    * ``layout_seed``: first hospital seed of the pool (use another one for held-out layouts).
+    * ``n_layouts``: size of the layout pool (default 16); layout k is
+      ``generate_hospital(layout_seed + k)``. With ``layout_split``: the first ``n_layouts``
+      layouts of the split (default: all of it, a million for ``"train"``).
+    * ``layout_seed``: first hospital seed of the pool (use another one for held-out layouts);
+      must stay 0 with ``layout_split``.
     * ``goal_distance``: ``(min, max)`` straight-line goal distance in metres.
     * ``max_detour``: largest geodesic over straight-line goal distance (>= 1).
+    * ``layout_split``: None (the fixed pool) or ``"train"``, ``"validation"``, ``"test"``.
+    * ``episodes_per_layout``: unseeded episodes per drawn layout (>= 1; above 1 amortises the
+      25-35 ms a new split layout costs).
+    * ``shaping_weight``, ``shaping_gamma``, ``shaping_anneal_steps``: potential-based shaping
+      (see Rewards; weight 0, the default, is off).
 
     ## Version History
 
     * v0: initial version.
 
     Design note: the pool is fixed by ``layout_seed`` rather than drawn from ``np_random`` so that
-    ``reset(seed=s)`` gives the same episode whatever came before. ``reset`` with an explicit seed
+    ``reset(seed=s)`` gives the same episode whatever came before (with a split too: the layout
+    index is drawn from the seeded ``np_random``). ``reset`` with an explicit seed
     also rebuilds the pymunk space of the chosen layout, so no cached contact state of an earlier
     episode can change a single bit of a seeded episode.
     """
 
     #: Start poses tried per episode before giving up, and goals tried per start pose.
     START_TRIES, GOAL_TRIES = 200, 30
+    #: Size of the fixed pool when ``n_layouts`` is not given.
+    POOL_SIZE = 16
+    #: Split layouts (plan, masks, world) an env keeps; the least recently used go first.
+    LAYOUT_CACHE = 4
+    #: Split layouts tried for one episode before giving up.
+    LAYOUT_TRIES = 10
 
     def __init__(
         self,
         render_mode: str | None = None,
         reward_mode: str = "sparse",
         max_episode_steps: int = 300,
-        n_layouts: int = 16,
+        n_layouts: int | None = None,
         layout_seed: int = 0,
         goal_distance: tuple[float, float] = (1.0, 10.0),
         max_detour: float = 1.5,
+        *,
+        layout_split: str | None = None,
+        episodes_per_layout: int = 1,
+        shaping_weight: float = 0.0,
+        shaping_gamma: float = 0.99,
+        shaping_anneal_steps: int | None = None,
     ) -> None:
-        super().__init__(render_mode, reward_mode, max_episode_steps)
-        if int(n_layouts) < 1:
-            raise ValueError(f"n_layouts must be >= 1, got {n_layouts}")
+        super().__init__(
+            render_mode,
+            reward_mode,
+            max_episode_steps,
+            shaping_weight=shaping_weight,
+            shaping_gamma=shaping_gamma,
+            shaping_anneal_steps=shaping_anneal_steps,
+        )
+        self.layout_split = layout_split
+        self.n_layouts = self._pool_size(n_layouts, layout_seed)
+        if int(episodes_per_layout) < 1:
+            raise ValueError(f"episodes_per_layout must be >= 1, got {episodes_per_layout}")
+        self.episodes_per_layout = int(episodes_per_layout)
+        self._layouts: OrderedDict[int, tuple[FloorPlan, NavMasks]] = OrderedDict()
+        self._layout_uses = 0  # episodes begun in the current layout since it was drawn
         if not 0 < goal_distance[0] <= goal_distance[1]:
             raise ValueError(
                 f"goal_distance must be (min, max) with 0 < min <= max metres, got {goal_distance}"
@@ -546,7 +685,6 @@ class ShortRangeNavEnv(ShortRangeNavBase):
             raise ValueError(
                 f"max_detour must be >= 1 (geodesic over straight distance), got {max_detour}"
             )
-        self.n_layouts = int(n_layouts)
         self.layout_seed = int(layout_seed)
         self.goal_distance = (float(goal_distance[0]), float(goal_distance[1]))
         self.max_detour = float(max_detour)
@@ -560,10 +698,86 @@ class ShortRangeNavEnv(ShortRangeNavBase):
         )
         self._ranges = np.full(n, PIONEER_LIDAR.range_max)
 
+    def _pool_size(self, n_layouts: int | None, layout_seed: int) -> int:
+        """The number of layouts to draw from (``n_layouts`` resolved and checked)."""
+        if self.layout_split is None:
+            n = self.POOL_SIZE if n_layouts is None else int(n_layouts)
+        else:
+            size = split_size(check_split(self.layout_split))
+            if int(layout_seed) != 0:
+                raise ValueError(
+                    f"layout_seed ({layout_seed}) picks the fixed pool's seeds; with "
+                    f"layout_split={self.layout_split!r} the split's seeds are used: leave it 0"
+                )
+            n = size if n_layouts is None else int(n_layouts)
+            if n > size:
+                raise ValueError(f"n_layouts must be <= {size} for {self.layout_split!r}, got {n}")
+        if n < 1:
+            raise ValueError(f"n_layouts must be >= 1, got {n_layouts}")
+        return n
+
+    # ----------------------------------------------------------------------------- layouts
+    def hospital_seed_of(self, k: int) -> int:
+        """The hospital seed of layout ``k`` (``layout_seed + k``, or the split's ``k``-th)."""
+        if self.layout_split is None:
+            return self.layout_seed + int(k)
+        return split_layout_seed(self.layout_split, k)
+
+    @property
+    def hospital_seed(self) -> int:
+        """The hospital seed of the current episode's layout (-1 before the first reset)."""
+        return -1 if self.layout_index < 0 else self.hospital_seed_of(self.layout_index)
+
+    def _layout(self, k: int) -> tuple[FloorPlan, NavMasks]:
+        """Plan and masks of layout ``k``: from the process-wide cache for the fixed pool; for a
+        split, generated on first use and kept among the last ``LAYOUT_CACHE`` (an evicted
+        layout's world goes too)."""
+        if self.layout_split is None:
+            return hospital_layout(self.layout_seed + k)
+        layout = self._layouts.get(k)
+        if layout is not None:
+            self._layouts.move_to_end(k)
+            return layout
+        plan = generate_hospital(self.hospital_seed_of(k))
+        layout = self._layouts[k] = (plan, nav_masks(plan))
+        while len(self._layouts) > self.LAYOUT_CACHE:
+            old, _ = self._layouts.popitem(last=False)
+            self._worlds.pop(old, None)
+        return layout
+
+    def _choose_layout(self) -> int:
+        """The layout of the next episode: ``options["layout"]`` when given; the current one
+        while it has begun fewer than ``episodes_per_layout`` unseeded episodes; else a draw
+        from ``self.np_random`` (always, in the default setting).
+
+        Raises:
+            ValueError: ``options["layout"]`` outside ``[0, n_layouts)``.
+        """
+        forced = self._reset_options.get("layout")
+        if forced is not None:
+            k = int(forced)
+            if not 0 <= k < self.n_layouts:
+                raise ValueError(
+                    f"options['layout'] must be in [0, {self.n_layouts}), got {forced!r}"
+                )
+            self._layout_uses = 0
+        elif self._seeded or self.layout_index < 0 or self._layout_uses >= self.episodes_per_layout:
+            k = int(self.np_random.integers(self.n_layouts))
+            self._layout_uses = 0
+        else:
+            k = self.layout_index
+        self._layout_uses += 1
+        return k
+
     # ------------------------------------------------------------------------------- hooks
     def _make_world(self, k: int) -> World:
-        plan, _ = hospital_layout(self.layout_seed + k)
+        plan, _ = self._layout(k)
         return World(plan, PIONEER_3AT, PIONEER_LIDAR, dt=DT)
+
+    def _make_potential(self, goal: tuple[float, float]) -> GeodesicPotential:
+        """Minus the geodesic distance to ``goal`` in the current layout (once per episode)."""
+        plan, masks = self._layout(self.layout_index)
+        return GeodesicPotential(plan, masks, goal)
 
     def _observe(self, pose: tuple[float, float, float]) -> np.ndarray:
         """Goal polar coordinates and the lidar ranges (``self._ranges``) scaled by ``R_SCALE``."""
@@ -585,17 +799,38 @@ class ShortRangeNavEnv(ShortRangeNavBase):
     def _sample_episode(self) -> Episode:
         """Layout, start pose and goal (see Starting State), drawn from ``self.np_random``.
 
-        1. Draw the layout.
-        2. Up to ``START_TRIES`` times: draw a start cell and heading, draw a goal for it
-           (:meth:`_draw_goal`), and place the robot there (:meth:`_place_robot`); the first
-           start that gets both is the episode.
+        1. Choose the layout (:meth:`_choose_layout`).
+        2. Draw a start and a goal in it (:meth:`_episode_in`). In a split, a layout without a
+           start/goal pair is replaced by a new draw, up to ``LAYOUT_TRIES`` layouts (unless
+           ``options["layout"]`` forced it).
 
         Raises:
-            RuntimeError: No start/goal pair after ``START_TRIES`` start poses.
+            RuntimeError: No start/goal pair after ``START_TRIES`` start poses (in every layout
+                tried).
+        """
+        forced = self._reset_options.get("layout") is not None
+        tries = 1 if self.layout_split is None or forced else self.LAYOUT_TRIES
+        for _ in range(tries):
+            k = self._choose_layout()
+            episode = self._episode_in(k)
+            if episode is not None:
+                return episode
+            self._layout_uses = self.episodes_per_layout  # draw another layout next
+        plan, _ = self._layout(k)
+        raise RuntimeError(
+            f"no start/goal pair found in {plan.name} after {self.START_TRIES} tries"
+            + ("" if tries == 1 else f" (nor in {tries - 1} other layouts)")
+        )
+
+    def _episode_in(self, k: int) -> Episode | None:
+        """An episode in layout ``k``, or None.
+
+        Up to ``START_TRIES`` times: draw a start cell and heading, draw a goal for it
+        (:meth:`_draw_goal`), and place the robot there (:meth:`_place_robot`); the first start
+        that gets both is the episode.
         """
         rng = self.np_random
-        k = int(rng.integers(self.n_layouts))
-        plan, masks = hospital_layout(self.layout_seed + k)
+        plan, masks = self._layout(k)
         world = self._world(k)
         for _ in range(self.START_TRIES):
             i, j = masks.start_cells[int(rng.integers(len(masks.start_cells)))]
@@ -610,9 +845,7 @@ class ShortRangeNavEnv(ShortRangeNavBase):
             if ranges is None:
                 continue
             return Episode(k, pose, goal, geodesic, ranges)
-        raise RuntimeError(
-            f"no start/goal pair found in {plan.name} after {self.START_TRIES} tries"
-        )
+        return None
 
     def _draw_goal(
         self, plan: FloorPlan, masks: NavMasks, x: float, y: float, *, label: int
@@ -700,7 +933,9 @@ class ShortRangeNavSimpleEnv(ShortRangeNavBase):
 
     ``"sparse"`` (default, the paper's simplified reward): +1 when the goal is reached, 0
     otherwise (no collision is possible: the walls are farther than the range limit).
-    ``"shaped"``: plus ``0.1 * (d_{t-1} - d_t)`` per step, d in metres.
+    ``"shaped"``: plus ``0.1 * (d_{t-1} - d_t)`` per step, d in metres. Potential-based shaping
+    (``shaping_weight > 0``) as :class:`ShortRangeNavEnv`, ``Phi`` minus the straight distance
+    to the goal (the geodesic one in an empty room).
 
     ## Starting State
 
@@ -716,7 +951,8 @@ class ShortRangeNavSimpleEnv(ShortRangeNavBase):
 
     ## Arguments
 
-    ``render_mode``, ``reward_mode`` and ``max_episode_steps`` as :class:`ShortRangeNavEnv`.
+    ``render_mode``, ``reward_mode``, ``max_episode_steps``, ``shaping_weight``,
+    ``shaping_gamma`` and ``shaping_anneal_steps`` as :class:`ShortRangeNavEnv`.
 
     ## Version History
 
@@ -731,8 +967,19 @@ class ShortRangeNavSimpleEnv(ShortRangeNavBase):
         render_mode: str | None = None,
         reward_mode: str = "sparse",
         max_episode_steps: int = 1000,
+        *,
+        shaping_weight: float = 0.0,
+        shaping_gamma: float = 0.99,
+        shaping_anneal_steps: int | None = None,
     ) -> None:
-        super().__init__(render_mode, reward_mode, max_episode_steps)
+        super().__init__(
+            render_mode,
+            reward_mode,
+            max_episode_steps,
+            shaping_weight=shaping_weight,
+            shaping_gamma=shaping_gamma,
+            shaping_anneal_steps=shaping_anneal_steps,
+        )
         self.observation_space = spaces.Box(
             np.array([0.0, -1.0], np.float32),
             np.array([R_MAX / R_SCALE, 1.0], np.float32),
