@@ -171,8 +171,22 @@ def write_table(out: Path, rows: list[dict]) -> None:
     atomic_write_text(out / "table.md", markdown_table(rows, TABLE_COLUMNS) + "\n")
 
 
+def _run(argv: list[str]) -> int:
+    """Run the sub-command ``argv`` (``train-cso`` or ``evaluate``) in this process, parsed by
+    its own module's parser, as ``python -m cso_tutorial`` would (its errors propagate)."""
+    from . import evaluate, train_cso
+
+    parser = argparse.ArgumentParser(prog="python -m cso_tutorial")
+    sub = parser.add_subparsers(dest="subcommand")
+    for module in (train_cso, evaluate):
+        module.register(sub)
+    args = parser.parse_args(argv)
+    args.argv, args.subparser = list(argv), sub.choices[argv[0]]
+    return int(args.func(args) or 0)
+
+
 def cso_ablation(args: argparse.Namespace) -> int:
-    from ..cli import main
+    main = _run
 
     rows = args.rows or list(ROWS)
     unknown = [r for r in rows if r not in ROWS]

@@ -622,7 +622,7 @@ class ShortRangeNavEnv(ShortRangeNavBase):
     * ``max_detour``: largest geodesic over straight-line goal distance (>= 1).
     * ``layout_split``: None (the fixed pool) or ``"train"``, ``"validation"``, ``"test"``.
     * ``episodes_per_layout``: unseeded episodes per drawn layout (>= 1; above 1 amortises the
-      25-35 ms a new split layout costs).
+      20-30 ms a new split layout costs).
     * ``shaping_weight``, ``shaping_gamma``, ``shaping_anneal_steps``: potential-based shaping
       (see Rewards; weight 0, the default, is off).
 

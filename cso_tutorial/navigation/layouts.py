@@ -13,7 +13,7 @@ test 3) has hospital seed ``n * SPLIT_STRIDE + k`` with ``0 <= k < size <= SPLIT
 splits. The fixed pools the study uses today (seeds ``0-15`` for training and ``1000-1015`` held
 out) lie below ``SPLIT_STRIDE``: outside every split too.
 
-Cost: a new layout costs a hospital plan, its masks and a pymunk world (about 25-35 ms on one
+Cost: a new layout costs a hospital plan, its masks and a pymunk world (about 20-30 ms on one
 core, against about a millisecond for a reset in a cached layout of the fixed pool);
 :func:`reset_cost_ms` measures it. ``ShortRangeNavEnv(episodes_per_layout=m)`` amortises it over
 ``m`` consecutive unseeded episodes of one layout.

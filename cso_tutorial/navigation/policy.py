@@ -281,6 +281,8 @@ class LoadedPolicy:
         if self._stack is None:
             self.configure(frame.size)
             self._stack = np.zeros(self.input_size, dtype=np.float32)
+        elif frame.size * self.frame_stack != self.input_size:
+            self.configure(frame.size)  # raises: the observation changed size mid-episode
         if self._per_frame:
             frame = self.normalisation.apply(frame)
         n = frame.size

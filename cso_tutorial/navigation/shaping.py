@@ -7,9 +7,8 @@ robot centre to the goal: the length of the shortest path around the obstacles, 
 straight line (which pulls the robot into the wall between it and a goal behind a door).
 
 * The field ``D`` is computed once per episode, at reset (:class:`GeodesicPotential`: Fast
-  Marching with :func:`~cso_tutorial.planning.fmm.geodesic_field` from the goal, on the cells with
-  the path clearance the env's reachability rule uses), so a step only reads it (a bilinear
-  interpolation, microseconds).
+  Marching from the goal on the blocks of the path cells the env's reachability rule uses, about
+  1 ms), so a step only reads it (a bilinear interpolation, microseconds).
 * On a step that terminates the episode (goal, collision, out of range) ``Phi(s') = 0``, the
   absorbing state's potential the theorem needs in an episodic task: the shaping terms of an
   episode then sum to ``-Phi(s_0)`` whatever the policy does (for ``gamma = 1``; in general
@@ -29,7 +28,7 @@ import numpy as np
 from scipy import ndimage
 
 from ..world.floorplan import FloorPlan
-from .hospital import PASS_CLEARANCE, NavMasks
+from .hospital import NavMasks, geodesic_from
 
 
 @dataclass(frozen=True)
@@ -85,7 +84,7 @@ def bilinear(grid: np.ndarray, fi: float, fj: float) -> float:
 
     Cell ``(i, j)``'s centre is at ``(i, j)``, the convention of
     :func:`~cso_tutorial.planning.fmm.world_to_fractional_ij`; points beyond the outer cell
-    centres are clamped to the edge.
+    centres are clamped to the edge (the nearest edge value).
     """
     h, w = grid.shape
     fi = min(max(fi, 0.0), h - 1.0)
@@ -101,44 +100,45 @@ def bilinear(grid: np.ndarray, fi: float, fj: float) -> float:
 class GeodesicPotential:
     """``Phi(x, y) = -D(x, y)``: minus the geodesic distance to the goal in metres, per episode.
 
-    1. ``D`` is the Fast Marching distance from the goal over the cells with clearance
-       ``>= PASS_CLEARANCE`` (0.35 m: where the robot body fits, the set whose connectivity makes
-       a goal reachable in the env), on the plan's 5 cm grid (coarsened by FMM's own rule, see
-       :func:`~cso_tutorial.planning.fmm.geodesic_field`, 0.1 m on a hospital plan).
-    2. Cells it does not reach (tighter than the path clearance, or obstacles the robot centre
-       never enters, or another component) take the distance of the nearest reached cell plus
-       the straight distance to it, so ``Phi`` is finite wherever the robot can be.
-    3. A point reads the bilinear interpolation of the four surrounding cell centres.
+    1. ``D`` is the env's own geodesic distance
+       (:func:`~cso_tutorial.navigation.hospital.geodesic_from`, the one behind
+       ``info["geodesic_distance"]`` and the detour rule): first-order Fast Marching from the goal
+       over the 0.2 m blocks holding a cell of the goal's component of cells with clearance
+       ``>= PASS_CLEARANCE`` (0.35 m, where the robot body fits). Accurate to about a block.
+    2. Blocks it does not reach (next to walls and furniture, tighter than the path clearance,
+       or in another component) take the distance of the nearest reached block plus the straight
+       distance to it, so ``Phi`` is finite wherever the robot can be.
+    3. A point reads the bilinear interpolation of the four surrounding block centres: ``Phi``
+       is continuous, so a 0.1 m step changes it smoothly.
 
-    About 10 ms per episode on a hospital plan (FMM, upsampling, one distance transform).
+    About 1 ms per episode on a hospital plan (the FMM and one distance transform, both on
+    blocks).
 
     Args:
         plan: The episode's plan.
         masks: Its :func:`~cso_tutorial.navigation.hospital.nav_masks`.
-        goal: Goal ``(x, y)``, metres.
+        goal: Goal ``(x, y)``, metres, on a path cell.
+
+    Raises:
+        ValueError: The goal is not on a path cell.
     """
 
     def __init__(self, plan: FloorPlan, masks: NavMasks, goal: tuple[float, float]) -> None:
-        from ..planning.fmm import geodesic_field, world_to_fractional_ij  # scipy.signal: slow
-
         self.plan = plan
         self.goal = (float(goal[0]), float(goal[1]))
-        trav = masks.clearance >= PASS_CLEARANCE
-        src = world_to_fractional_ij(self.goal[0], self.goal[1], plan.origin, plan.resolution)
-        dist = geodesic_field(trav, src, plan.resolution).full()
+        self.block = plan.resolution * masks.coarse  # metres per block side
+        dist = geodesic_from(plan, masks, *self.goal)
         reached = np.isfinite(dist)
-        if not reached.any():
-            raise ValueError(f"goal {self.goal} of {plan.name!r} is not on a path cell")
         if not reached.all():
             gap, (ii, jj) = ndimage.distance_transform_edt(~reached, return_indices=True)
-            dist = dist[ii, jj] + gap * plan.resolution
-        self.distance = dist  # (H, W) metres, finite everywhere
+            dist = dist[ii, jj] + gap * self.block
+        self.distance = dist  # (H // coarse, W // coarse) metres, finite everywhere
 
     def __call__(self, x: float, y: float) -> float:
         """``Phi`` at the world point ``(x, y)`` (metres; <= 0)."""
-        (ox, oy), res = self.plan.origin, self.plan.resolution
-        # world_to_fractional_ij, inlined: a step calls this once
-        return -bilinear(self.distance, (y - oy) / res - 0.5, (x - ox) / res - 0.5)
+        (ox, oy), size = self.plan.origin, self.block
+        # block (i, j) has its centre at origin + (j + 0.5, i + 0.5) * size, as in geodesic_from
+        return -bilinear(self.distance, (y - oy) / size - 0.5, (x - ox) / size - 0.5)
 
 
 class EuclideanPotential:
