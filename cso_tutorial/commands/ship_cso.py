@@ -51,6 +51,7 @@ def seed_row(run: Path) -> dict:
     meta = json.loads((run / "config.json").read_text())
     agent, _ = load_agent(run)
     weights = getattr(agent.actor, "prior_weights", None)
+    weights = None if weights is None else weights.detach()
     decisions, seconds = experience(run)
     return {
         "seed": meta["train"]["seed"],
@@ -100,6 +101,7 @@ GNN residual is not trained by this recipe (it stays at zero, so the weights abo
 policy). `data/results/cso_ablation` compares it with PPO and DAgger.
 
 {FILES}
+
 Seeds (shipped: seed {shipped["seed"]}):
 
 {table}
