@@ -7,9 +7,10 @@ decisions of experience (PPO transitions plus labelled or imitated decisions), t
 and the paired difference of steps to 95 % coverage to Greedy-Info (per-scene, bootstrap 95 %
 interval). Test scenes are never used here.
 
-A row already trained (its folder holds ``config.json``) is not trained again, and episodes
-already evaluated are not run again, so the command resumes where it stopped; ``--rows`` picks a
-subset. The table is ``--out/table.{csv,md}``, the commands are in ``--out/run.json``.
+A row already trained (:func:`finished`) is not trained again, one stopped half-way resumes,
+and episodes already evaluated are not run again, so the command resumes where it stopped;
+``--rows`` picks a subset. The table is ``--out/table.{csv,md}``, the commands are in
+``--out/run.json``.
 """
 
 from __future__ import annotations
@@ -121,6 +122,16 @@ def experience(run: Path) -> tuple[int, float]:
     return decisions, seconds
 
 
+def finished(run: Path) -> bool:
+    """Whether the ``train-cso`` run in ``run`` has done all its PPO episodes (a PPO run writes
+    ``config.json`` at its first validation already, so that file alone is not enough)."""
+    if not (run / "config.json").is_file():
+        return False
+    episodes = json.loads((run / "config.json").read_text())["train"]["episodes"]
+    log = _read(run / "train_log.csv")
+    return episodes == 0 or bool(log and int(log[-1]["episodes"]) >= episodes)
+
+
 def table(runs: Path, val: Path, rows: list[str]) -> list[dict]:
     """One row per trained row of ``rows`` (and the Greedy-Dist reference), from the run
     folders and the validation episodes."""
@@ -134,7 +145,7 @@ def table(runs: Path, val: Path, rows: list[str]) -> list[dict]:
             what, reward, decisions, seconds = "Greedy-Dist (reference, not learned)", "", 0, 0.0
         else:
             run = runs / name
-            if not (run / "config.json").exists():
+            if not finished(run):
                 continue
             what = ROWS[name][0]
             train = json.loads((run / "config.json").read_text())["train"]
@@ -198,14 +209,14 @@ def cso_ablation(args: argparse.Namespace) -> int:
     commands = []
     for name in rows:
         run = runs / name
-        if not (run / "config.json").exists():
+        if not finished(run):
             argv = ["train-cso", *COMMON, *ROWS[name][1], "--seed", str(args.seed)]
             argv += ["--out", str(run)] + (["--resume"] if run.exists() else [])
             t0 = time.perf_counter()
             if main(argv) != 0:
                 raise ValueError(f"row {name}: train-cso failed")
             commands.append({"row": name, "argv": argv, "wall_s": time.perf_counter() - t0})
-    trained = [n for n in rows if (runs / n / "config.json").exists()]
+    trained = [n for n in rows if finished(runs / n)]
     argv = ["evaluate", "--split", "val", "--scenes", str(args.val_scenes), "--episodes", "1"]
     argv += ["--sensor", "depth"]
     argv += ["--policies", *BASELINES, "--workers", str(args.workers), "--no-gifs"]
