@@ -23,7 +23,6 @@ on from the next.
 from __future__ import annotations
 
 import multiprocessing as mp
-import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -33,9 +32,6 @@ import torch
 from ..exploration.scenes import Scene
 from .agents import CsoAgent, CsoAgentConfig
 from .imitation import GRAPH_KEYS, collect_dagger
-
-#: Steps-to-95 % threshold the validation reads.
-VAL_METRIC = "steps_to_95"
 
 # One env and one expert per worker process, built on first use.
 _CACHE: dict = {}
@@ -171,7 +167,3 @@ def load_labels(path: Path) -> dict[str, torch.Tensor]:
     if len(n) != 1:
         raise ValueError(f"{path}: the label tensors disagree on the number of states ({n})")
     return labels
-
-
-def elapsed(t0: float) -> float:
-    return time.perf_counter() - t0

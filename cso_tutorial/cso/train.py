@@ -970,16 +970,8 @@ def _rollout_env(config: TrainConfig):
     return _ROLLOUT_ENVS[key]
 
 
-def _rollout_one(job: tuple) -> tuple[RolloutBuffer, dict]:
-    """One training episode into its own buffer (runs in a worker when ``workers > 1``)."""
-    config, agent_state, episode, env = job
-    torch.set_num_threads(1)
-    if agent_state is not None:  # in a worker: rebuild the agent
-        agent = CsoAgent(config.agent)
-        agent.load_state_dict(agent_state)
-    else:
-        agent = env[1]
-    env = _rollout_env(config) if agent_state is not None else env[0]
+def _training_episode(config: TrainConfig, agent: CsoAgent, env, episode: int):
+    """Training episode ``episode`` into its own buffer: ``(buffer, episode row)``."""
     scene = scene_for_episode(config, episode)
     buffer = RolloutBuffer()
     row = run_training_episode(
@@ -997,6 +989,15 @@ def _rollout_one(job: tuple) -> tuple[RolloutBuffer, dict]:
     return buffer, row
 
 
+def _rollout_one(job: tuple) -> tuple[RolloutBuffer, dict]:
+    """One training episode in a worker: the agent rebuilt from its state, the worker's env."""
+    config, agent_state, episode = job
+    torch.set_num_threads(1)
+    agent = CsoAgent(config.agent)
+    agent.load_state_dict(agent_state)
+    return _training_episode(config, agent, _rollout_env(config), episode)
+
+
 def _collect_rollouts(run: _Run, env, update: int, bar) -> tuple[RolloutBuffer, list[dict]]:
     """The transitions of update ``update``'s episodes, each logged to ``episodes.csv``; the
     episodes run in ``config.workers`` processes (the same transitions for any number)."""
@@ -1007,11 +1008,11 @@ def _collect_rollouts(run: _Run, env, update: int, bar) -> tuple[RolloutBuffer, 
     episodes = range(first, min(first + config.episodes_per_update, config.episodes))
     if config.workers > 1 and len(episodes) > 1:
         state = {k: v.detach().clone() for k, v in run.agent.state_dict().items()}
-        jobs = [(config, state, e, None) for e in episodes]
+        jobs = [(config, state, e) for e in episodes]
         with mp.get_context("fork").Pool(min(config.workers, len(jobs))) as pool:
             results = pool.map(_rollout_one, jobs, chunksize=1)
     else:
-        results = [_rollout_one((config, None, e, (env, run.agent))) for e in episodes]
+        results = [_training_episode(config, run.agent, env, e) for e in episodes]
     buffer = RolloutBuffer()
     rows = []
     for part, row in results:
