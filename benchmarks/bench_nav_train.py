@@ -1,5 +1,6 @@
 """End-to-end training throughput of the navigation study: PPO env steps per second with 1, 8
-and 16 envs stepped in one process (``DummyVecEnv``).
+and 16 envs, stepped in the training process (``DummyVecEnv``) or in worker processes
+(``--env-workers 2``: :class:`~cso_tutorial.navigation.vec.GroupedSubprocVecEnv`).
 
 Each measurement is a real :func:`~cso_tutorial.navigation.study.train_run` (the study's own
 code path: the vectorised envs, the callbacks, the final checkpoint) of ``--timesteps`` steps
@@ -12,11 +13,14 @@ that a long run amortises. SB3 finishes the rollout it has begun, so a run train
 ``n_envs * n_steps`` steps (32768 for 16 envs and PPO's 2048 steps per env): the rate uses the
 steps actually trained.
 
-Prints one row per env count and the speed-up over the first. Run it on an otherwise idle
-machine:
+Prints one row per (env workers, env count) and the speed-up over the first. ``--layouts
+procedural`` with ``--episodes-per-layout``, ``--shaping-weight`` and ``--curriculum success``
+measure the study's configuration of issue-level runs (a new layout every few episodes, the
+geodesic potential per episode, short early episodes). Run it on an otherwise idle machine:
 
     python benchmarks/bench_nav_train.py [--timesteps 20000] [--n-envs 1 8 16]
-        [--env complex] [--config ppo_default] [--n-steps N]
+        [--env-workers 1 2] [--env complex] [--config ppo_default] [--n-steps N]
+        [--layouts procedural --episodes-per-layout 16 --shaping-weight 1 --curriculum success]
 """
 
 from __future__ import annotations
@@ -32,8 +36,11 @@ from cso_tutorial.navigation.envs import ShortRangeNavEnv, hospital_layout  # no
 from cso_tutorial.navigation.study import CONFIGS, ENVS, RunSpec, train_run  # noqa: E402
 
 
-def rate(env: str, config: str, n_envs: int, timesteps: int, n_steps: int | None) -> tuple:
-    """``(steps trained, training wall seconds, total wall seconds)`` of one short run."""
+def rate(
+    env: str, config: str, n_envs: int, timesteps: int, n_steps: int | None, **options
+) -> tuple:
+    """``(steps trained, training wall seconds, total wall seconds)`` of one short run;
+    ``options`` are further :class:`RunSpec` fields."""
     extra = {} if n_steps is None else {"n_steps": n_steps}
     spec = RunSpec(
         env=env,
@@ -44,6 +51,7 @@ def rate(env: str, config: str, n_envs: int, timesteps: int, n_steps: int | None
         log_every=max(timesteps, 1),
         checkpoint_every=10**9,
         extra=extra,
+        **options,
     )
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
@@ -65,19 +73,45 @@ def main() -> None:
     parser.add_argument(
         "--n-steps", type=int, default=None, help="PPO steps per env per rollout (default: config)"
     )
+    parser.add_argument("--env-workers", type=int, nargs="+", default=[1])
+    parser.add_argument("--layouts", choices=("fixed", "procedural"), default="fixed")
+    parser.add_argument("--episodes-per-layout", type=int, default=1)
+    parser.add_argument("--shaping-weight", type=float, default=0.0)
+    parser.add_argument("--curriculum", choices=("steps", "success"), default=None)
     args = parser.parse_args()
-    for k in range(ShortRangeNavEnv.POOL_SIZE):  # the fixed pool, shared by every run
-        hospital_layout(k)
-    print(f"{args.config} on {args.env}, {args.timesteps} steps per run, torch on 1 thread")
+    options = {
+        "layouts": args.layouts,
+        "episodes_per_layout": args.episodes_per_layout,
+        "shaping_weight": args.shaping_weight,
+        "curriculum": args.curriculum or False,
+    }
+    if args.layouts == "fixed":
+        for k in range(ShortRangeNavEnv.POOL_SIZE):  # the fixed pool, shared by every run
+            hospital_layout(k)
+    print(
+        f"{args.config} on {args.env}, {args.timesteps} steps per run, torch on 1 thread, "
+        f"options {options}; load average {os.getloadavg()[0]:.2f} before"
+    )
     rates = []
-    for n in args.n_envs:
-        steps, wall, total = rate(args.env, args.config, n, args.timesteps, args.n_steps)
-        rates.append(steps / wall)
-        print(
-            f"{n:3d} envs: {steps:7d} steps in {wall:7.1f} s of training "
-            f"({total:.1f} s with setup and evaluation) = {rates[-1]:8.0f} steps/s, "
-            f"x{rates[-1] / rates[0]:.2f} the {args.n_envs[0]}-env rate"
-        )
+    for workers in args.env_workers:
+        for n in args.n_envs:
+            if workers > n:
+                continue
+            steps, wall, total = rate(
+                args.env,
+                args.config,
+                n,
+                args.timesteps,
+                args.n_steps,
+                env_workers=workers,
+                **options,
+            )
+            rates.append(steps / wall)
+            print(
+                f"{workers} env worker(s), {n:3d} envs: {steps:7d} steps in {wall:7.1f} s of "
+                f"training ({total:.1f} s with setup and evaluation) = {rates[-1]:8.0f} steps/s, "
+                f"x{rates[-1] / rates[0]:.2f} the first row's rate"
+            )
 
 
 if __name__ == "__main__":

@@ -82,6 +82,28 @@ def test_the_table_sets_the_papers_figure_beside_ours(times):
     assert "Ordering agreement" in table
 
 
+def test_the_csv_rows_hold_the_tables_numbers_and_give_back_its_pairs(times, tmp_path):
+    import csv
+
+    rows = pr.times_rows(times)
+    assert [r["policy"] for r in rows][:2] == ["greedy-dist", "greedy-info"]  # paper order
+    assert all(tuple(r) == pr.TIMES_COLUMNS for r in rows)
+    by = {r["policy"]: r for r in rows}
+    assert by["ans"]["paper_row"] == "ANS" and by["ans"]["paper_s"] == 0.004
+    assert by["random"]["paper_row"] == "" and by["oracle"]["mean_ms"] == ""
+    assert float(by["greedy-info"]["mean_ms"]) == round(times.row("greedy-info").mean_ms, 3)
+    path = tmp_path / "times.csv"
+    with path.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=pr.TIMES_COLUMNS)
+        w.writeheader()
+        w.writerows(rows)
+    with path.open() as f:
+        back = list(csv.DictReader(f))
+    assert [(p.a, p.b, p.paper) for p in pr.pairs_from_rows(back)] == [
+        (p.a, p.b, p.paper) for p in pr.paper_pairs(times)
+    ]
+
+
 def test_ordering_agreement_on_a_hand_made_example():
     paper = {"a": 1.0, "b": 2.0, "c": 3.0, "d": 1.0}
     ours = {"a": 5.0, "b": 4.0, "c": 9.0, "d": 0.5, "e": 1.0}

@@ -138,3 +138,23 @@ def test_training_seeds_pool_per_scene_and_start():
     pooled = pool_training_seeds(rows, ["s0", "s1"], "cso", ["steps_to_95"])
     assert [(r["scene"], r["steps_to_95"]) for r in pooled] == [("a", 12.0), ("b", "")]
     assert {r["policy"] for r in pooled} == {"cso"}
+
+
+def test_paired_table_against_cso_names_cso_as_the_baseline():
+    from cso_tutorial.evaluation.report import CSO_BASELINE, paired_table
+
+    rows = [
+        {"policy": p, "scene": s, "category": "small", "seed": "0", "steps_to_95": str(v)}
+        for p, s, v in [
+            ("cso", "s1", 100),
+            ("cso", "s2", 120),
+            ("ans", "s1", 130),
+            ("ans", "s2", 150),
+            ("greedy-info", "s1", 110),
+        ]
+    ]
+    table = {(r["policy"], r["category"]): r for r in paired_table(rows, baseline=CSO_BASELINE)}
+    assert {r["baseline"] for r in table.values()} == {"cso"}
+    assert table[("ans", "all")]["mean_diff"] == 30.0  # slower than CSO on both scenes
+    assert table[("ans", "all")]["verdict"] == WORSE
+    assert table[("greedy-info", "all")]["scenes"] == 1  # only the scene both ran

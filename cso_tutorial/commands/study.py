@@ -62,6 +62,7 @@ OPTION_FLAGS = (
     ("normalize", "--normalize"),
     ("bc_episodes", "--bc-episodes"),
     ("bc_epochs", "--bc-epochs"),
+    ("env_workers", "--env-workers"),
 )
 
 
@@ -109,6 +110,7 @@ def study_specs(args: argparse.Namespace) -> list[RunSpec]:
                         normalize=args.normalize,
                         bc_episodes=args.bc_episodes,
                         bc_epochs=args.bc_epochs,
+                        env_workers=args.env_workers,
                     )
                 )
     return specs
@@ -238,7 +240,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--n-envs",
         type=int,
         default=2,
-        help="envs stepped in one process (DummyVecEnv; 8-16 raise the steps per second)",
+        help="training envs (8-16 raise the steps per second)",
+    )
+    p.add_argument(
+        "--env-workers",
+        type=int,
+        default=1,
+        help="processes that step the training envs, each a slice in sequence (1: all in the "
+        "training process; the transitions do not depend on it)",
     )
     p.add_argument("--reward", choices=("sparse", "shaped"), default="sparse")
     p.add_argument(

@@ -76,11 +76,7 @@ ANS_CHANNELS = tuple(
 )
 #: Straight-line distances (m) to the goal point within this of the nearest count as tied.
 TIE_TOL_M = 0.05
-TRAIN_HINT = (
-    'train one with `python -c "from cso_tutorial.cso.ans import train_ans; '
-    "train_ans(episodes=400, seed=0, out='data/checkpoints/ans', workers=2)\"` "
-    "or pass checkpoint=..."
-)
+TRAIN_HINT = "train one with `python -m cso_tutorial train-comparator ans` or pass checkpoint=..."
 
 
 def default_checkpoint() -> Path:

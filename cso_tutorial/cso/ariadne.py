@@ -106,9 +106,7 @@ POINTER_CLIP = 10.0
 #: Keys of the stored observation.
 OBS_KEYS = ("nodes", "node_mask", "neighbors", "neighbor_mask")
 TRAIN_HINT = (
-    'train one with `python -c "from cso_tutorial.cso.ariadne import train_ariadne; '
-    "train_ariadne(episodes=400, seed=0, out='data/checkpoints/ariadne', workers=2)\"` "
-    "or pass checkpoint=..."
+    "train one with `python -m cso_tutorial train-comparator ariadne` or pass checkpoint=..."
 )
 
 

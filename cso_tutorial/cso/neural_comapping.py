@@ -77,9 +77,8 @@ SHIPPED_CHECKPOINT = "checkpoints/neural-comapping"
 ENTROPY, HISTORY = NODE_FEATURES.index("entropy"), NODE_FEATURES.index("history")
 #: How to make the default checkpoint (named by the error when it is missing).
 TRAIN_HINT = (
-    'train one with `python -c "from cso_tutorial.cso.neural_comapping import '
-    "train_neural_comapping; train_neural_comapping(episodes=400, seed=0, "
-    "out='data/checkpoints/neural-comapping', workers=2)\"` or pass checkpoint=..."
+    "train one with `python -m cso_tutorial train-comparator neural-comapping` "
+    "or pass checkpoint=..."
 )
 
 

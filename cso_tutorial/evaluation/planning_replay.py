@@ -378,6 +378,62 @@ def paper_pairs(times: ReplayTimes) -> list[PairOrder]:
     return ordering_agreement(paper, ours)
 
 
+#: Columns of :func:`times_rows` (the shipped ``times.csv``).
+TIMES_COLUMNS = (
+    "policy",
+    "paper_row",
+    "paper_s",
+    "mean_ms",
+    "median_ms",
+    "p95_ms",
+    "with_state_ms",
+    "states",
+    "note",
+)
+
+
+def times_rows(times: ReplayTimes) -> list[dict]:
+    """One dict per policy (:data:`TIMES_COLUMNS`; ms rounded to 3 decimals, NaN as ""), in
+    the order of the paper's rows, then ours: the CSV form of :func:`planning_table`."""
+    state = float(np.nanmean(times.state_ms)) if len(times.state_ms) else float("nan")
+    order = list(PAPER_TABLE1)
+    rows = sorted(
+        times.rows,
+        key=lambda r: order.index(PAPER_ROW[r.name]) if r.name in PAPER_ROW else len(order),
+    )
+    out = []
+    for r in rows:
+        paper_row = PAPER_ROW.get(r.name, "")
+        total = r.mean_ms + state if not r.skipped else float("nan")
+        out.append(
+            {
+                "policy": r.name,
+                "paper_row": paper_row,
+                "paper_s": PAPER_TABLE1.get(paper_row, ""),
+                "mean_ms": _fmt(r.mean_ms, 3),
+                "median_ms": _fmt(r.median_ms, 3),
+                "p95_ms": _fmt(r.p95_ms, 3),
+                "with_state_ms": _fmt(total, 3),
+                "states": r.n_states,
+                "note": r.note,
+            }
+        )
+    return out
+
+
+def pairs_from_rows(rows: Sequence[dict]) -> list[PairOrder]:
+    """:func:`ordering_agreement` recomputed from :func:`times_rows`' dicts (or the CSV read
+    back: strings): every pair of paper rows by mean selection time."""
+    order = list(PAPER_ROW)
+    timed = sorted(
+        (r for r in rows if r["policy"] in PAPER_ROW and str(r["mean_ms"]) != ""),
+        key=lambda r: order.index(r["policy"]),
+    )
+    ours = {r["policy"]: float(r["mean_ms"]) for r in timed}
+    paper = {name: PAPER_TABLE1[PAPER_ROW[name]] for name in ours}
+    return ordering_agreement(paper, ours)
+
+
 def _fmt(x: float, digits: int = 2) -> str:
     return "" if not np.isfinite(x) else f"{x:.{digits}f}"
 

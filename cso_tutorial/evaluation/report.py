@@ -14,7 +14,10 @@
   per-scene paired difference (start poses averaged within a scene), its bootstrap 95 % interval
   over scenes, the relative difference with its interval, and a verdict that says "better" or
   "worse" only when the interval excludes zero (:mod:`.stats`). Privileged policies (the oracle,
-  which reads the ground truth) are marked: they are a ceiling, not a baseline to beat.
+  which reads the ground truth) are marked: they are a ceiling, not a baseline to beat;
+* ``paired_vs_cso.{csv,md}``: the same table with CSO as the baseline (a positive difference in
+  steps means the other policy is slower than CSO), written when the run holds CSO episodes: the
+  comparison of the CSO paper's other systems with CSO.
 
 Rows are matched to their ``trajectories/`` and ``decisions/`` files by their ``key`` column
 (:func:`row_key`); folders of the older layout, without that column, are read with their old
@@ -36,6 +39,8 @@ from .stats import paired_difference
 TRAJECTORY_PAIR = ("cso", "greedy-dist")
 #: The policy every paired comparison is made against.
 PAIRED_BASELINE = "greedy-info"
+#: The second baseline: the CSO paper's comparators set against CSO itself.
+CSO_BASELINE = "cso"
 #: Metrics of the paired table, with True where lower is better.
 PAIRED_METRICS = (
     ("steps_to_95", True),
@@ -317,6 +322,14 @@ def write_report(out: Path) -> list[Path]:
     ]
     if paired:
         files += [out / "paired.csv", out / "paired.md"]
+    vs_cso = paired_table(rows, baseline=CSO_BASELINE)
+    if vs_cso:
+        write_table(
+            vs_cso,
+            out / "paired_vs_cso",
+            f"Paired per-scene differences against {CSO_BASELINE} (95 % bootstrap intervals)",
+        )
+        files += [out / "paired_vs_cso.csv", out / "paired_vs_cso.md"]
     if plot_trajectories(out, rows, out / "trajectories.png"):
         files.append(out / "trajectories.png")
     return files

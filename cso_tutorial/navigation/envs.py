@@ -303,6 +303,18 @@ class ShortRangeNavBase(gym.Env):
         """The episode's shaping potential ``Phi(x, y)`` in metres (default: straight distance)."""
         return EuclideanPotential(goal)
 
+    def set_total_steps(self, n: int) -> None:
+        """Set the env's step count, the clock of the shaping's annealing (a resumed run sets
+        each env's share of the steps already trained; a method so ``VecEnv.env_method`` reaches
+        it through wrappers and worker processes).
+
+        Raises:
+            ValueError: ``n`` not an int >= 0.
+        """
+        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 0:
+            raise ValueError(f"total_steps must be an int >= 0, got {n!r}")
+        self.total_steps = int(n)
+
     @property
     def shaping_weight(self) -> float:
         """Weight of the shaping term on the next step (0 when shaping is off or annealed)."""

@@ -190,6 +190,10 @@ class RunSpec:
         normalize: ``VecNormalize`` of the observations (not the reward), over the stack.
         bc_episodes: Gap-follower episodes of the behaviour-cloning warm start (0: none).
         bc_epochs: Epochs of its fit.
+        env_workers: Processes that step the training envs: 1 (``DummyVecEnv``, in the training
+            process) or more (:class:`~cso_tutorial.navigation.vec.GroupedSubprocVecEnv`, each
+            worker stepping a slice of the ``n_envs`` in sequence). It changes the speed, not the
+            transitions, so it is not part of the run's name.
         extra: Keyword arguments for the SB3 algorithm, over the configuration's.
 
     Raises:
@@ -218,6 +222,7 @@ class RunSpec:
     normalize: bool = False
     bc_episodes: int = 0
     bc_epochs: int = 10
+    env_workers: int = 1
     extra: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -237,6 +242,9 @@ class RunSpec:
             raise ValueError("timesteps, n_envs and eval_episodes must be >= 1")
         if self.n_envs > MAX_N_ENVS:
             raise ValueError(f"n_envs must be in [1, {MAX_N_ENVS}], got {self.n_envs}")
+        w = self.env_workers
+        if not _is_int(w) or not 1 <= w <= self.n_envs:
+            raise ValueError(f"env_workers must be an int in [1, n_envs={self.n_envs}], got {w!r}")
         self._check_layouts()
         self._check_shaping()
         self._check_observation()
@@ -387,7 +395,8 @@ def make_env(spec: RunSpec, purpose: str = "train", observe: bool = True, **env_
 
 
 def make_vec_env(spec: RunSpec):
-    """``spec.n_envs`` Monitor-wrapped training envs in a ``DummyVecEnv``, seeded from
+    """``spec.n_envs`` Monitor-wrapped training envs in a ``DummyVecEnv`` (``env_workers=1``) or a
+    :class:`~cso_tutorial.navigation.vec.GroupedSubprocVecEnv` (more), seeded from
     ``spec.seed``; behind ``VecFrameStack`` (``frame_stack > 1``) and then ``VecNormalize``
     (``normalize``: observations only, statistics over the whole stack).
 
@@ -399,11 +408,15 @@ def make_vec_env(spec: RunSpec):
     from stable_baselines3.common.env_util import make_vec_env as sb3_make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, VecFrameStack, VecNormalize
 
+    from .vec import GroupedSubprocVecEnv
+
+    grouped = spec.env_workers > 1
     venv = sb3_make_vec_env(
-        lambda: make_env(spec),
+        partial(make_env, spec),
         n_envs=spec.n_envs,
         seed=spec.seed,
-        vec_env_cls=DummyVecEnv,
+        vec_env_cls=GroupedSubprocVecEnv if grouped else DummyVecEnv,
+        vec_env_kwargs={"n_workers": spec.env_workers} if grouped else None,
         monitor_kwargs={"info_keywords": ("is_success",)},
     )
     if spec.frame_stack > 1:
@@ -421,7 +434,9 @@ def vec_normalize(venv):
 
 
 def base_envs(venv) -> list:
-    """The unwrapped navigation envs of a ``DummyVecEnv`` (under any VecEnv wrappers)."""
+    """The unwrapped navigation envs of a ``DummyVecEnv`` (under any VecEnv wrappers); the envs of
+    a :class:`~cso_tutorial.navigation.vec.GroupedSubprocVecEnv` live in its workers: reach them
+    with ``env_method``."""
     return [e.unwrapped for e in venv.unwrapped.envs]
 
 
@@ -614,8 +629,8 @@ def resume_model(spec: RunSpec, run_dir: Path, env, timesteps: int):
     model = load_model(run_dir / "model.zip", env=env, **kwargs)
     if spec.off_policy and (run_dir / REPLAY_FILE).exists():
         load_replay_buffer(model, run_dir / REPLAY_FILE)
-    for base in base_envs(env):  # the annealing clock: each env has made its share of the steps
-        base.total_steps = int(timesteps) // spec.n_envs
+    # the annealing clock: each env has made its share of the steps
+    env.env_method("set_total_steps", int(timesteps) // spec.n_envs)
     return model
 
 
