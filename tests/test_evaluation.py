@@ -394,3 +394,23 @@ def test_cso_ablation_trains_a_row_evaluates_it_and_writes_the_table(tmp_path, m
     first = (tmp_path / "table" / "table.csv").read_text()
     assert main(argv) == 0  # trained and evaluated already: the same table, nothing re-run
     assert (tmp_path / "table" / "table.csv").read_text() == first
+
+
+def test_a_coverage_goal_is_keyed_runs_past_the_default_and_is_not_mixed(tmp_path):
+    scene = [_Scene("small", 300)]
+    (full,) = make_tasks(["greedy-dist"], scene, coverage_goal=1)
+    assert full.key == "greedy-dist__small-300__generated__steps-default__goal-1__0"
+    (default,) = make_tasks(["greedy-dist"], scene)
+    assert default.key == "greedy-dist__small-300__generated__steps-default__0"
+    a, b = run_task(default).row, run_task(full).row
+    assert a["termination"] == "coverage" and a["final_coverage"] >= 0.98
+    # Without the 0.98 stop the episode goes on (to full coverage, the last reachable
+    # frontier or the budget).
+    assert b["termination"] != "coverage" or b["final_coverage"] == 1.0
+    assert b["final_coverage"] > a["final_coverage"] and b["steps"] > a["steps"]
+    out = tmp_path / "ev"
+    assert run_tasks([full], out, workers=1) == 1
+    with pytest.raises(ValueError, match="coverage goal 1, not the default"):
+        run_tasks([default], out, workers=1)
+    with pytest.raises(ValueError, match=r"coverage_goal must be None or a number in \(0, 1\]"):
+        make_tasks(["greedy-dist"], scene, coverage_goal=0)

@@ -138,7 +138,15 @@ def evaluate(args: argparse.Namespace) -> int:
                 f"size), got {args.scenes}"
             )
         split = split[: args.scenes]
-    tasks = make_tasks(policies, split, args.maps, args.episodes, args.max_steps, args.sensor)
+    tasks = make_tasks(
+        policies,
+        split,
+        args.maps,
+        args.episodes,
+        args.max_steps,
+        args.sensor,
+        coverage_goal=args.coverage_goal,
+    )
     out = check_output_dir(args.out, "--out")  # after the inputs: a typo leaves no folder
     check_results_folder(out)
     check_folder_sensor(out, args.sensor)
@@ -164,6 +172,7 @@ def evaluate(args: argparse.Namespace) -> int:
         "maps": [str(m) for m in args.maps],
         "sensor": args.sensor,
         "episodes_per_scene": args.episodes,
+        "coverage_goal": args.coverage_goal,
         "start_poses": "episode 0: the plan's start; 1 .. N-1: seeded random (start_pose)",
         "tasks": len(tasks),
         "ran_now": ran,
@@ -213,6 +222,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--max-steps",
         type=int,
         help="local-step budget, >= 1 (default: by regime and size category)",
+    )
+    p.add_argument(
+        "--coverage-goal",
+        type=float,
+        help="coverage that ends an episode, in (0, 1] (default the env's 0.98; 1: run to the "
+        "step budget or until no reachable frontier is left, the coverage at the budget)",
     )
     p.add_argument("--workers", type=int, default=2, help="worker processes (>= 1)")
     p.add_argument("--out", default="out/evaluation")

@@ -27,6 +27,13 @@ start, ``k >= 1`` a seeded random traversable pose that depends on the scene and
 ``--episodes 3`` runs every scene from 3 start poses and every policy's episode ``k`` starts from
 the same pose (paired differences).
 
+Coverage goal: an episode ends when its coverage reaches the env's goal (0.98 by default), so
+"final coverage" is where the last scan took it past that goal. ``coverage_goal=1.0`` (``evaluate
+--coverage-goal 1``) runs every episode to its step budget or until no reachable frontier is
+left: the coverage *at the step budget*. A goal other than the default is part of the key
+(``...__steps-<budget>__goal-<g>__<seed>``; default keys are unchanged), and one results folder
+holds one goal (:func:`run_tasks` refuses to mix them).
+
 Regimes: every task of a run has one regime (``sensor``: ``lidar``, the CSO paper's real robot,
 or ``depth``, our stand-in for its simulated experiments; see
 :data:`~cso_tutorial.exploration.env.REGIMES`). It is a column of ``episodes.csv``, not part of
@@ -114,11 +121,44 @@ def map_id(plan: FloorPlan) -> str:
     return f"sha-{h.hexdigest()[:12]}"
 
 
-def task_key(policy: str, scene: str, map_id: str, max_steps: int | None, seed: int) -> str:
+def task_key(
+    policy: str,
+    scene: str,
+    map_id: str,
+    max_steps: int | None,
+    seed: int,
+    coverage_goal: float | None = None,
+) -> str:
     """``<policy>__<scene>__<map id>__steps-<budget>__<seed>``; the budget is ``max_steps``
     (local steps) or ``default`` when None (the env's budget by size category)."""
     budget = "default" if max_steps is None else str(int(max_steps))
-    return f"{policy}__{scene}__{map_id}__steps-{budget}__{seed}"
+    goal = "" if coverage_goal is None else f"goal-{float(coverage_goal):g}__"
+    return f"{policy}__{scene}__{map_id}__steps-{budget}__{goal}{seed}"
+
+
+def key_goal(key: str) -> float | None:
+    """The coverage goal a task key names (None: the env's default)."""
+    for part in key.split("__"):
+        if part.startswith("goal-"):
+            return float(part[len("goal-") :])
+    return None
+
+
+def _goal_name(goal: float | None) -> str:
+    return "the default" if goal is None else f"{goal:g}"
+
+
+def check_coverage_goal(goal) -> float | None:
+    """``goal`` as a float in (0, 1], or None.
+
+    Raises:
+        ValueError: not None and not a number in (0, 1].
+    """
+    if goal is None:
+        return None
+    if isinstance(goal, bool) or not isinstance(goal, int | float) or not 0.0 < goal <= 1.0:
+        raise ValueError(f"coverage_goal must be None or a number in (0, 1], got {goal!r}")
+    return float(goal)
 
 
 @dataclass(frozen=True)
@@ -136,6 +176,7 @@ class Task:
         max_steps: Local-step budget, or None for the env's default by category.
         map_id: :data:`GENERATED_MAP_ID`, or a map file's :func:`map_id`.
         sensor: The regime, a key of :data:`~cso_tutorial.exploration.env.REGIMES`.
+        coverage_goal: The coverage that ends the episode, or None for the env's default.
     """
 
     policy: str
@@ -148,11 +189,14 @@ class Task:
     max_steps: int | None = None
     map_id: str = GENERATED_MAP_ID
     sensor: str = "lidar"
+    coverage_goal: float | None = None
 
     @property
     def key(self) -> str:
         """The resume key and the stem of the task's files (:func:`task_key`)."""
-        return task_key(self.policy, self.scene, self.map_id, self.max_steps, self.seed)
+        return task_key(
+            self.policy, self.scene, self.map_id, self.max_steps, self.seed, self.coverage_goal
+        )
 
     def floorplan(self) -> FloorPlan:
         if self.map_path is not None:
@@ -167,6 +211,7 @@ def make_tasks(
     episodes: int = 1,
     max_steps: int | None = None,
     sensor: str = "lidar",
+    coverage_goal: float | None = None,
 ) -> list[Task]:
     """All (policy, scene, episode) tasks; validates names and maps first.
 
@@ -180,6 +225,7 @@ def make_tasks(
         max_steps: Local-step budget per episode, an int >= 1 (None: the env's default by
             regime and category).
         sensor: The regime, ``"lidar"`` or ``"depth"``.
+        coverage_goal: The coverage that ends an episode, in (0, 1] (None: the env's 0.98).
 
     Returns:
         The tasks, each key once (a map given twice, or two files with the same name and
@@ -190,6 +236,7 @@ def make_tasks(
         FileNotFoundError: a map file does not exist.
     """
     check_sensor(sensor)
+    coverage_goal = check_coverage_goal(coverage_goal)
     _check_count("episodes", episodes)
     if max_steps is not None:
         _check_count("max_steps", max_steps)
@@ -220,7 +267,14 @@ def make_tasks(
     if not places:
         raise ValueError("no scenes: give a split and/or --maps")
     tasks = [
-        Task(policy=p, seed=e, max_steps=max_steps, sensor=sensor, **place)
+        Task(
+            policy=p,
+            seed=e,
+            max_steps=max_steps,
+            sensor=sensor,
+            coverage_goal=coverage_goal,
+            **place,
+        )
         for place in places
         for p in policies
         for e in range(episodes)
@@ -269,7 +323,8 @@ def run_task(task: Task) -> TaskResult:
 
     t0 = time.perf_counter()
     plan = task.floorplan()
-    config = make_config(max_steps=task.max_steps, sensor=task.sensor)
+    goal = {} if task.coverage_goal is None else {"coverage_goal": task.coverage_goal}
+    config = make_config(max_steps=task.max_steps, sensor=task.sensor, **goal)
     env = ExplorationEnv(plan=plan, config=config)
     policy = make_policy(task.policy, seed=task.seed)
     start = start_pose(plan, task.seed, config)
@@ -476,6 +531,17 @@ def run_tasks(tasks: Sequence[Task], out: Path, workers: int = 1, progress: bool
         check_folder_sensor(out, sensor)
     if len({t.sensor for t in tasks}) > 1:
         raise ValueError("run_tasks: the tasks mix regimes; one results folder holds one regime")
+    goals = {t.coverage_goal for t in tasks}
+    if len(goals) > 1:
+        raise ValueError("run_tasks: the tasks mix coverage goals; one folder holds one goal")
+    held = {key_goal(k) for k in done_keys(out)}
+    if tasks and held - goals:
+        raise ValueError(
+            f"{out / 'episodes.csv'} holds episodes with coverage goal "
+            f"{', '.join(sorted(map(_goal_name, held - goals)))}, not "
+            f"{_goal_name(next(iter(goals)))}: one results folder holds one goal; evaluate "
+            "into another --out folder"
+        )
     out.mkdir(parents=True, exist_ok=True)
     (out / "trajectories").mkdir(exist_ok=True)
     (out / "decisions").mkdir(exist_ok=True)
