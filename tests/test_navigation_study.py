@@ -22,6 +22,21 @@ def test_configs_hold_the_seed_table_and_sb3_defaults():
     assert CONFIGS["a2c_tuned"][1]["n_steps"] > 5
 
 
+def test_the_batched_ppo_is_asked_for_by_name_and_builds_its_minibatches():
+    from cso_tutorial.navigation.study import DEFAULT_CONFIGS, build_model, make_vec_env
+
+    assert "ppo_batched" in CONFIGS and "ppo_batched" not in DEFAULT_CONFIGS
+    assert set(DEFAULT_CONFIGS) == set(CONFIGS) - {"ppo_batched"}
+    spec = RunSpec(env="simple", config="ppo_batched", n_envs=2)
+    env = make_vec_env(spec)
+    try:
+        model = build_model(spec, env)
+        assert (model.n_steps, model.batch_size) == (512, 1024)
+        assert model.learning_rate(1.0) == 3e-4 and model.learning_rate(0.0) == 0.0  # annealed
+    finally:
+        env.close()
+
+
 @pytest.mark.parametrize(
     "kwargs, match",
     [

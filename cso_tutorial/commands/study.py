@@ -22,7 +22,7 @@ from ..files import atomic_savefig, atomic_write_text, check_output_dir
 from ..navigation.observations import GOAL_BEARINGS
 from ..navigation.study import (
     ALGO_CONFIGS,
-    CONFIGS,
+    DEFAULT_CONFIGS,
     ENVS,
     LAYOUTS,
     MAX_FRAME_STACK,
@@ -231,8 +231,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--algos",
         nargs="+",
         choices=tuple(ALGO_CONFIGS),
-        default=list(CONFIGS),
-        help="configurations (default: the paper's PPO and A2C ones, all but sac)",
+        default=list(DEFAULT_CONFIGS),
+        help="configurations (default: the paper's PPO and A2C ones, all but ppo_batched and sac)",
     )
     p.add_argument("--timesteps", type=int, default=100_000, help="steps per run")
     p.add_argument("--seeds", type=int, default=1, help="seeds per configuration")

@@ -16,6 +16,10 @@ sparse rewards poorly):
 * ``ppo_default``: PPO with SB3's defaults.
 * ``ppo_anneal``: PPO with SB3's defaults but the learning rate decayed linearly from 3e-4 to 0
   over the run (CleanRL's default), against the late-training collapse of a constant rate.
+* ``ppo_batched``: ``ppo_anneal`` with rollouts of 512 steps per env and minibatches of 1024
+  (SB3's default 64 makes 512 gradient steps per 16-env rollout of 2048 steps, each paying a
+  fixed per-call cost; with 16 envs this is 8192 samples per rollout in 8 minibatches, the
+  many-env setting of CleanRL's and SB3-zoo's continuous-control configurations).
 * ``a2c_default``: A2C with SB3's defaults (5-step returns, RMSprop, no advantage normalisation).
 * ``a2c_tuned``: A2C with longer rollouts (64 steps), GAE 0.95, Adam and normalised advantages:
   5-step bootstrapped returns hardly carry a sparse goal reward back to the start, which is the
@@ -105,6 +109,10 @@ CONFIGS: dict[str, tuple[str, dict[str, Any]]] = {
     ),
     "ppo_default": ("PPO", {}),
     "ppo_anneal": ("PPO", {"learning_rate": "linear:3e-4"}),
+    "ppo_batched": (
+        "PPO",
+        {"n_steps": 512, "batch_size": 1024, "learning_rate": "linear:3e-4"},
+    ),
     "a2c_default": ("A2C", {}),
     "a2c_tuned": (
         "A2C",
@@ -119,6 +127,9 @@ CONFIGS: dict[str, tuple[str, dict[str, Any]]] = {
         },
     ),
 }
+#: What ``study`` trains by default: the paper's comparison (``ppo_batched`` is the many-env
+#: setting of the issue-level runs, asked for by name).
+DEFAULT_CONFIGS = tuple(c for c in CONFIGS if c != "ppo_batched")
 #: Off-policy configurations (see the module text), kept apart from the paper's PPO/A2C ones.
 OFF_POLICY_CONFIGS: dict[str, tuple[str, dict[str, Any]]] = {
     "sac": (
