@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from cso_tutorial.cli import main
@@ -144,3 +145,52 @@ def test_baseline_command_writes_rates(tmp_path):
     assert main(["nav-baseline", "--env", "simple", "--episodes", "3", "--out", str(out)]) == 0
     rates = json.loads(out.read_text())
     assert rates["simple"]["success_rate"] == 1.0 and rates["simple"]["episodes"] == 3
+
+
+def test_baseline_command_writes_the_test_split_episodes_the_protocol_pairs(tmp_path):
+    import csv
+
+    out = tmp_path / "baseline.json"
+    assert main(["nav-baseline", "--env", "complex", "--episodes", "2", "--out", str(out)]) == 0
+    rates = json.loads(out.read_text())
+    assert {"complex", "complex_heldout_layouts", "complex_test_split"} <= set(rates)
+    assert rates["test_split_episodes"] == "baseline_test_episodes.csv"
+    with (tmp_path / "baseline_test_episodes.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r["seed"]) for r in rows] == [1_000_000, 1_000_001]
+    assert (
+        sum(r["success"] == "True" for r in rows) / 2 == rates["complex_test_split"]["success_rate"]
+    )
+
+
+def test_path_ratio_counts_from_the_goal_radius():
+    from cso_tutorial.navigation.envs import GOAL_RADIUS
+    from cso_tutorial.navigation.evaluate import EpisodeResult
+
+    ep = EpisodeResult(0, True, False, False, False, 50, 1.0, 6.0 - GOAL_RADIUS, 6.0)
+    assert ep.path_ratio == 1.0  # a straight drive to the goal's edge
+    assert np.isnan(EpisodeResult(0, False, True, False, False, 5, -1.0, 1.0, 6.0).path_ratio)
+
+
+class _Still:
+    """Never moves: every episode times out."""
+
+    def predict(self, obs, deterministic=True):
+        return np.zeros(2, dtype=np.float32), None
+
+
+def test_the_checkpoint_is_chosen_on_validation_episodes_only():
+    from cso_tutorial.navigation.baseline import GapFollower
+    from cso_tutorial.navigation.study import select_on_validation
+
+    spec = RunSpec(env="complex", config="ppo_default", layouts="procedural")
+    one = select_on_validation({"model.zip": _Still()}, spec)
+    assert one == {"chosen": "model.zip", "episodes": 0, "validation_success": {}}
+    picked = select_on_validation({"model.zip": _Still(), "best_model.zip": GapFollower()}, spec, 4)
+    assert picked["chosen"] == "best_model.zip" and picked["episodes"] == 4
+    assert picked["validation_success"]["model.zip"] == 0.0
+    assert picked["validation_success"]["best_model.zip"] > 0.0
+    tie = select_on_validation({"model.zip": _Still(), "best_model.zip": _Still()}, spec, 2)
+    assert tie["chosen"] == "model.zip"  # a tie keeps the final model
+    with pytest.raises(ValueError, match="start with 'model.zip'"):
+        select_on_validation({"best_model.zip": _Still()}, spec)

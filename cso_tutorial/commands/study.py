@@ -13,6 +13,7 @@ contents: a zip with a pickled entry it cannot rebuild is refused with a one-lin
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import sys
 import time
@@ -130,11 +131,20 @@ def write_study_commands(out: Path) -> Path:
     return write_command_log(out, entries)
 
 
-def write_study_report(out: Path) -> list[Path]:
-    """``results.md``, ``curves_<env>.png`` and ``commands.txt``, all from the run folders."""
+#: The gap follower's per-episode test-split results (``nav-baseline``), paired in the protocol.
+BASELINE_EPISODES = Path("data/results/navigation/baseline_test_episodes.csv")
+
+
+def write_study_report(out: Path, baseline: Path | None = None) -> list[Path]:
+    """``results.md``, ``protocol.{csv,md}`` (:mod:`~cso_tutorial.evaluation.nav_protocol`: the
+    configurations over seeds, paired against the gap follower's episodes ``baseline``, default
+    :data:`BASELINE_EPISODES` when it exists), ``curves_<env>.png`` and ``commands.txt``, all from
+    the run folders."""
+    from ..evaluation.nav_protocol import write_protocol
     from ..navigation.report import eval_table, plot_curves
 
     files = [atomic_write_text(out / "results.md", eval_table(out))]
+    files += write_protocol(out, baseline if baseline is not None else BASELINE_EPISODES)
     for env in ENVS:
         if any(out.glob(f"{env}_*/curve.csv")):
             fig = plot_curves(out, env)
@@ -158,7 +168,7 @@ def study(args: argparse.Namespace) -> int:
         if not out.is_dir():
             raise FileNotFoundError(f"--out: no study folder {out} to report on")
         files = write_study_report(out)
-        print((out / "results.md").read_text())
+        print((out / "protocol.md").read_text())
         print("wrote " + ", ".join(str(f) for f in files))
         return 0
     specs = study_specs(args)  # a bad option fails here, before anything is written
@@ -168,7 +178,7 @@ def study(args: argparse.Namespace) -> int:
         train_run(spec, out, resume=args.resume, progress_bar=args.progress)
     wall = time.perf_counter() - t0
     files = write_study_report(out)
-    print((out / "results.md").read_text())
+    print((out / "protocol.md").read_text())
     print(f"wrote {', '.join(str(f) for f in files)} ({wall:.0f} s)")
     return 0
 
@@ -186,9 +196,10 @@ def ship_model(args: argparse.Namespace) -> int:
 def baseline(args: argparse.Namespace) -> int:
     import gymnasium as gym
 
+    from ..files import atomic_open
     from ..navigation import ENV_IDS
     from ..navigation.baseline import GapFollower
-    from ..navigation.evaluate import evaluate, summarise
+    from ..navigation.evaluate import evaluate, results_table, summarise
     from ..navigation.study import EVAL_SEED0
 
     if args.episodes < 1:
@@ -197,14 +208,28 @@ def baseline(args: argparse.Namespace) -> int:
     check_output_dir(path.parent, option="--out (its folder)")
     last = EVAL_SEED0 + args.episodes - 1
     out: dict = {"policy": "GapFollower()", "seeds": f"{EVAL_SEED0}..{last}"}
+    seeds = range(EVAL_SEED0, EVAL_SEED0 + args.episodes)
     for kind in args.env:
-        layouts = (0, 1000) if kind == "complex" else (0,)
-        for layout_seed in layouts:
-            kwargs = {"layout_seed": layout_seed} if kind == "complex" else {}
+        variants = [({}, kind)]
+        if kind == "complex":
+            variants = [
+                ({"layout_seed": 0}, kind),
+                ({"layout_seed": 1000}, f"{kind}_heldout_layouts"),
+                ({"layout_split": "test"}, f"{kind}_test_split"),
+            ]
+        for kwargs, key in variants:
             env = gym.make(ENV_IDS[kind], **kwargs)
-            seeds = range(EVAL_SEED0, EVAL_SEED0 + args.episodes)
-            key = kind if layout_seed == 0 else f"{kind}_heldout_layouts"
-            out[key] = summarise(evaluate(env, GapFollower(), seeds))
+            results = evaluate(env, GapFollower(), seeds)
+            env.close()
+            out[key] = summarise(results)
+            if key == f"{kind}_test_split":  # the protocol pairs the study's runs with these
+                episodes = path.with_name(path.stem + "_test_episodes.csv")
+                with atomic_open(episodes, "w", newline="") as fh:
+                    rows = results_table(results)
+                    writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+                    writer.writeheader()
+                    writer.writerows(rows)
+                out["test_split_episodes"] = episodes.name
             s = out[key]
             print(
                 f"{key:24s} success {s['success_rate']:.2f} collision {s['collision_rate']:.2f} "

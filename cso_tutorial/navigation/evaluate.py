@@ -12,7 +12,7 @@ from dataclasses import asdict, dataclass
 import gymnasium as gym
 import numpy as np
 
-from .envs import Outcome
+from .envs import GOAL_RADIUS, Outcome
 
 
 @dataclass(frozen=True)
@@ -56,8 +56,11 @@ class EpisodeResult:
 
     @property
     def path_ratio(self) -> float:
-        """Path length over straight-line distance (NaN unless successful)."""
-        return self.path_length / self.start_distance if self.success else float("nan")
+        """Path length over the shortest a success can be, the straight-line start distance less
+        the goal radius (a straight drive to the goal's edge gives 1); NaN unless successful."""
+        if not self.success:
+            return float("nan")
+        return self.path_length / max(self.start_distance - GOAL_RADIUS, 1e-9)
 
 
 def run_episode(env: gym.Env, policy, seed: int, deterministic: bool = True) -> EpisodeResult:

@@ -747,6 +747,45 @@ def _validate(model, spec: RunSpec) -> float:
     return summary["success_rate"]
 
 
+#: Validation episodes (deterministic) that choose between a run's final and best checkpoints.
+SELECTION_EPISODES = 100
+
+
+def select_on_validation(
+    candidates: dict[str, Any], spec: RunSpec, episodes: int = SELECTION_EPISODES
+) -> dict[str, Any]:
+    """The protocol's choice of a run's checkpoint, on validation episodes only.
+
+    Each candidate (``{"model.zip": policy, "best_model.zip": policy}``) drives ``episodes``
+    seeded validation episodes (seeds from ``VALID_SEED0``, the validation split for procedural
+    layouts) with its deterministic policy, the headline mode; the highest success rate is
+    chosen, the final model on a tie. A single candidate is chosen without running anything.
+    The test episodes play no part: they score the chosen checkpoint once.
+
+    Returns:
+        ``{"chosen": <zip name>, "episodes": N, "validation_success": {<zip name>: rate}}``
+        (``episodes`` 0 and no rates for a single candidate).
+    """
+    if list(candidates)[:1] != ["model.zip"]:
+        raise ValueError(f"candidates must start with 'model.zip', got {list(candidates)}")
+    if len(candidates) == 1:
+        return {"chosen": "model.zip", "episodes": 0, "validation_success": {}}
+    rates = {}
+    for name, policy in candidates.items():
+        summary, _ = evaluate_model(
+            policy,
+            spec.env,
+            episodes,
+            spec.reward,
+            seed0=VALID_SEED0,
+            deterministic=True,
+            layout_split=spec.split("validation"),
+        )
+        rates[name] = summary["success_rate"]
+    chosen = max(rates, key=lambda k: (rates[k], k == "model.zip"))
+    return {"chosen": chosen, "episodes": episodes, "validation_success": rates}
+
+
 def _write_episodes(path: Path, results: list) -> None:
     """Per-episode results as a CSV table."""
     with atomic_open(path, "w", newline="") as fh:
@@ -770,9 +809,10 @@ def train_run(
     ``model.policy.json`` (and ``model.vecnormalize.json`` with ``normalize``), ``state.json``
     (checkpoint counters), ``eval.json`` (summary on the training layouts, or the test split,
     and, for the complex env, on 16 held-out layouts) and ``eval_episodes.csv``; with
-    ``select_every`` also ``best_model.zip`` (and its card), ``best.json`` and
-    ``selection.csv``; with ``bc_episodes`` ``bc.json``; with ``curriculum="success"``
-    ``curriculum.csv``; for SAC ``replay_buffer.npz``.
+    ``select_every`` also ``best_model.zip`` (and its card), ``best.json``, ``selection.csv`` and
+    ``best_eval_episodes.csv``; ``eval.json``'s ``selection`` is the checkpoint chosen on
+    validation episodes (:func:`select_on_validation`); with ``bc_episodes`` ``bc.json``; with
+    ``curriculum="success"`` ``curriculum.csv``; for SAC ``replay_buffer.npz``.
 
     Returns:
         The ``eval.json`` content (with ``timesteps`` and ``train_wall_s``).
@@ -793,11 +833,17 @@ def train_run(
     }
     if spec.layouts == "procedural":
         report["eval_layouts"] = "test split"
-    summary, results = _evaluate_all(run_policy(model, spec, env), spec, report, "")
+    final_policy = run_policy(model, spec, env)
+    summary, results = _evaluate_all(final_policy, spec, report, "")
     best_path = run_dir / "best_model.zip"
+    candidates = {"model.zip": final_policy}
     if best_path.exists():
         report["best"] = json.loads((run_dir / "best.json").read_text())
-        _evaluate_all(load_policy(best_path), spec, report, "best_")
+        best_policy = load_policy(best_path)
+        _, best_results = _evaluate_all(best_policy, spec, report, "best_")
+        _write_episodes(run_dir / "best_eval_episodes.csv", best_results)
+        candidates["best_model.zip"] = best_policy
+    report["selection"] = select_on_validation(candidates, spec)
     atomic_write_text(run_dir / "eval.json", json.dumps(report, indent=1))
     _write_episodes(run_dir / "eval_episodes.csv", results)
     env.close()

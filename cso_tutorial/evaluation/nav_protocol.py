@@ -1,0 +1,257 @@
+"""The navigation study's protocol table: configurations over training seeds, on unseen layouts.
+
+One protocol for every short-range navigation result (``study --report-only`` writes it as
+``protocol.md`` and ``protocol.csv``; notebook 11 and the README read those files):
+
+* **The checkpoint** of a run is the one chosen on validation episodes only (``eval.json``'s
+  ``selection``: final or best checkpoint by deterministic validation success,
+  :func:`~cso_tutorial.navigation.study.select_on_validation`); runs made before the selection
+  existed count their final model.
+* **The headline** is the deterministic policy's success on layouts no training episode used:
+  the test split of procedural layouts (``layouts="procedural"``), or the held-out pool for
+  fixed-pool runs. Test episodes are scored once, after training.
+* **Seeds**: a configuration is a run name without its ``_s<seed>``; its row averages its
+  training seeds, with a 95 % Student-t interval over them (none with one seed).
+* **Against the gap follower**: on the same test episodes (the same seeds, so the same layouts,
+  starts and goals), the per-episode success averaged over the training seeds minus the gap
+  follower's, with a percentile-bootstrap 95 % interval over episodes
+  (:func:`~cso_tutorial.evaluation.stats.bootstrap_interval`); "better" or "worse" only when the
+  interval excludes zero. It needs the follower's per-episode file of ``nav-baseline``
+  (``baseline_test_episodes.csv``) and runs on procedural layouts.
+* Success, collision, timeout and out-of-range rates are all shown; the path ratio is the path
+  over (start distance - goal radius), over successful episodes.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import re
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from ..navigation.envs import GOAL_RADIUS
+from .stats import bootstrap_interval, verdict
+
+#: Columns of :func:`protocol_rows` (``protocol.csv``).
+PROTOCOL_COLUMNS = (
+    "configuration",
+    "env",
+    "seeds",
+    "steps",
+    "train_wall_s",
+    "layouts",
+    "success",
+    "success_low",
+    "success_high",
+    "success_stochastic",
+    "collision",
+    "timeout",
+    "out_of_range",
+    "path_ratio",
+    "episodes",
+    "vs_gap_follower",
+    "vs_low",
+    "vs_high",
+    "verdict",
+    "chosen",
+)
+_SEED = re.compile(r"_s(\d+)$")
+
+
+def configuration_of(run: str) -> str:
+    """A run name without its ``_s<seed>`` suffix."""
+    return _SEED.sub("", run)
+
+
+def read_rows(path: Path) -> list[dict]:
+    with Path(path).open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _truth(v) -> bool:
+    return str(v).strip().lower() in ("true", "1", "1.0")
+
+
+def t_interval(values, level: float = 0.95) -> tuple[float, float, float]:
+    """``(mean, lo, hi)``: the mean and its Student-t interval (NaN ends for fewer than 2)."""
+    from scipy import stats
+
+    x = np.asarray(list(values), dtype=float)
+    if x.size == 0:
+        raise ValueError("t_interval needs at least one value")
+    m = float(x.mean())
+    if x.size < 2:
+        return m, float("nan"), float("nan")
+    half = float(stats.t.ppf(0.5 + level / 2, x.size - 1) * x.std(ddof=1) / math.sqrt(x.size))
+    return m, m - half, m + half
+
+
+def run_record(run_dir: Path) -> dict:
+    """One finished run: its spec, the chosen checkpoint and its test summaries and episodes.
+
+    ``unseen``: the summary on unseen layouts (the test split for procedural runs, the held-out
+    pool for fixed-pool runs); ``episodes``: that evaluation's per-episode rows when the run
+    wrote them (procedural runs), else None.
+    """
+    run_dir = Path(run_dir)
+    rep = json.loads((run_dir / "eval.json").read_text())
+    spec = json.loads((run_dir / "spec.json").read_text())
+    chosen = rep.get("selection", {}).get("chosen", "model.zip")
+    prefix = "best_" if chosen == "best_model.zip" else ""
+    procedural = spec.get("layouts") == "procedural"
+    if procedural or spec["env"] != "complex":
+        unseen = rep[f"{prefix}eval"]
+        unseen_st = rep.get(f"{prefix}eval_stochastic", {})
+    else:
+        unseen = rep[f"{prefix}eval_heldout_layouts"]
+        unseen_st = rep.get(f"{prefix}eval_heldout_layouts_stochastic", {})
+    episodes_file = run_dir / ("best_eval_episodes.csv" if prefix else "eval_episodes.csv")
+    episodes = read_rows(episodes_file) if procedural and episodes_file.is_file() else None
+    return {
+        "run": run_dir.name,
+        "spec": spec,
+        "report": rep,
+        "chosen": chosen,
+        "layouts": "test split"
+        if procedural
+        else ("held-out pool" if spec["env"] == "complex" else "room"),
+        "unseen": unseen,
+        "unseen_stochastic": unseen_st,
+        "episodes": episodes,
+    }
+
+
+def path_ratio_of(rows: list[dict]) -> float:
+    """Mean path over (start distance - goal radius) over the successful episode rows."""
+    r = [
+        float(e["path_length"]) / max(float(e["start_distance"]) - GOAL_RADIUS, 1e-9)
+        for e in rows
+        if _truth(e["success"])
+    ]
+    return float(np.mean(r)) if r else float("nan")
+
+
+def protocol_rows(folder: str | Path, baseline_episodes: list[dict] | None = None) -> list[dict]:
+    """One row per configuration of the study ``folder`` (:data:`PROTOCOL_COLUMNS`).
+
+    Args:
+        folder: A study folder (``<run>/eval.json`` and ``spec.json`` per finished run).
+        baseline_episodes: The gap follower's per-episode rows on the test split
+            (``nav-baseline``'s ``baseline_test_episodes.csv``), or None.
+    """
+    groups: dict[str, list[dict]] = defaultdict(list)
+    for path in sorted(Path(folder).glob("*/eval.json")):
+        if not (path.parent / "spec.json").is_file():
+            continue
+        rec = run_record(path.parent)
+        groups[configuration_of(rec["run"])].append(rec)
+    base = None
+    if baseline_episodes:
+        base = {int(e["seed"]): float(_truth(e["success"])) for e in baseline_episodes}
+    out = []
+    for config, recs in sorted(groups.items()):
+        succ = [r["unseen"]["success_rate"] for r in recs]
+        mean, lo, hi = t_interval(succ)
+        row = {
+            "configuration": config,
+            "env": recs[0]["spec"]["env"],
+            "seeds": len(recs),
+            "steps": int(np.mean([r["report"]["timesteps"] for r in recs])),
+            "train_wall_s": round(float(np.mean([r["report"]["train_wall_s"] for r in recs])), 1),
+            "layouts": recs[0]["layouts"],
+            "success": round(mean, 4),
+            "success_low": round(lo, 4),
+            "success_high": round(hi, 4),
+            "success_stochastic": round(
+                float(np.mean([r["unseen_stochastic"].get("success_rate", np.nan) for r in recs])),
+                4,
+            ),
+            "collision": round(float(np.mean([r["unseen"]["collision_rate"] for r in recs])), 4),
+            "timeout": round(float(np.mean([r["unseen"]["timeout_rate"] for r in recs])), 4),
+            "out_of_range": round(
+                float(np.mean([r["unseen"]["out_of_range_rate"] for r in recs])), 4
+            ),
+            "path_ratio": float("nan"),
+            "episodes": int(recs[0]["unseen"]["episodes"]),
+            "vs_gap_follower": float("nan"),
+            "vs_low": float("nan"),
+            "vs_high": float("nan"),
+            "verdict": "",
+            "chosen": " ".join(sorted({r["chosen"] for r in recs})),
+        }
+        eps = [r["episodes"] for r in recs]
+        if all(e is not None for e in eps):
+            row["path_ratio"] = round(path_ratio_of([e for rows in eps for e in rows]), 4)
+            if base is not None:
+                row.update(_against(eps, base))
+        out.append(row)
+    return out
+
+
+def _against(eps: list[list[dict]], base: dict[int, float]) -> dict:
+    """Per test episode: success averaged over the seeds minus the baseline's; bootstrap."""
+    per_seed = [{int(e["seed"]): float(_truth(e["success"])) for e in rows} for rows in eps]
+    shared = sorted(set(base).intersection(*per_seed))
+    if not shared:
+        return {}
+    diffs = [np.mean([s[k] for s in per_seed]) - base[k] for k in shared]
+    m, lo, hi = bootstrap_interval(diffs)
+    return {
+        "vs_gap_follower": round(m, 4),
+        "vs_low": round(lo, 4),
+        "vs_high": round(hi, 4),
+        "verdict": verdict(lo, hi, lower_is_better=False),
+    }
+
+
+def _f(x, digits: int = 2) -> str:
+    return (
+        "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{x:.{digits}f}"
+    )
+
+
+def protocol_table(rows: list[dict]) -> str:
+    """The markdown form of :func:`protocol_rows`."""
+    lines = [
+        "| configuration | seeds | steps | layouts | success (det.) [95 % CI over seeds] "
+        "| success (stoch.) | collision | timeout | out of range | path ratio "
+        "| vs gap follower [95 % CI] | verdict |",
+        "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---|",
+    ]
+    for r in rows:
+        ci = (
+            ""
+            if not math.isfinite(r["success_low"])
+            else (f" [{_f(r['success_low'])}, {_f(r['success_high'])}]")
+        )
+        vs = (
+            "-"
+            if not math.isfinite(r["vs_gap_follower"])
+            else (f"{r['vs_gap_follower']:+.2f} [{r['vs_low']:+.2f}, {r['vs_high']:+.2f}]")
+        )
+        lines.append(
+            f"| {r['configuration']} | {r['seeds']} | {r['steps']} | {r['layouts']} "
+            f"| {_f(r['success'])}{ci} | {_f(r['success_stochastic'])} | {_f(r['collision'])} "
+            f"| {_f(r['timeout'])} | {_f(r['out_of_range'])} | {_f(r['path_ratio'])} | {vs} "
+            f"| {r['verdict'] or '-'} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def write_protocol(folder: str | Path, baseline_csv: str | Path | None = None) -> list[Path]:
+    """``protocol.csv`` and ``protocol.md`` in ``folder``; returns the files written."""
+    from ..files import atomic_open, atomic_write_text
+
+    folder = Path(folder)
+    base = read_rows(Path(baseline_csv)) if baseline_csv and Path(baseline_csv).is_file() else None
+    rows = protocol_rows(folder, base)
+    with atomic_open(folder / "protocol.csv", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=PROTOCOL_COLUMNS)
+        w.writeheader()
+        w.writerows(rows)
+    atomic_write_text(folder / "protocol.md", protocol_table(rows))
+    return [folder / "protocol.csv", folder / "protocol.md"]
