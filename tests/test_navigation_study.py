@@ -184,8 +184,8 @@ def test_the_checkpoint_is_chosen_on_validation_episodes_only():
     from cso_tutorial.navigation.study import select_on_validation
 
     spec = RunSpec(env="complex", config="ppo_default", layouts="procedural")
-    one = select_on_validation({"model.zip": _Still()}, spec)
-    assert one == {"chosen": "model.zip", "episodes": 0, "validation_success": {}}
+    one = select_on_validation({"model.zip": _Still()}, spec, 2)
+    assert one == {"chosen": "model.zip", "episodes": 2, "validation_success": {"model.zip": 0.0}}
     picked = select_on_validation({"model.zip": _Still(), "best_model.zip": GapFollower()}, spec, 4)
     assert picked["chosen"] == "best_model.zip" and picked["episodes"] == 4
     assert picked["validation_success"]["model.zip"] == 0.0

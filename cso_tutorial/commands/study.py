@@ -184,11 +184,12 @@ def study(args: argparse.Namespace) -> int:
 
 
 def ship_model(args: argparse.Namespace) -> int:
-    card = ship_best_model(args.results, args.out)
+    card = ship_best_model(args.results, args.out, reward=args.reward)
     print(
         f"{args.out}: {card['run']} ({card['timesteps']} steps), success "
-        f"{card['success_rate_100']:.2f} on 100 seeded episodes, "
-        f"{card['success_rate_20']:.2f} on the first 20"
+        f"{card['success_rate_100']:.2f} on 100 seeded test episodes, "
+        f"{card['success_rate_20']:.2f} on the first 20 (validation "
+        f"{card['validation_success']:.2f}: what picked it)"
     )
     return 0
 
@@ -328,6 +329,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--results", default="data/results/navigation", help="study folder")
     p.add_argument("--out", default="data/navigation_ppo_complex.zip", help="destination zip")
+    p.add_argument(
+        "--reward",
+        choices=("sparse", "shaped"),
+        help="only runs with this reward (default: any); the run is picked on validation",
+    )
     p.set_defaults(func=ship_model)
 
 

@@ -747,29 +747,25 @@ def _validate(model, spec: RunSpec) -> float:
     return summary["success_rate"]
 
 
-#: Validation episodes (deterministic) that choose between a run's final and best checkpoints.
-SELECTION_EPISODES = 100
-
-
 def select_on_validation(
-    candidates: dict[str, Any], spec: RunSpec, episodes: int = SELECTION_EPISODES
+    candidates: dict[str, Any], spec: RunSpec, episodes: int | None = None
 ) -> dict[str, Any]:
     """The protocol's choice of a run's checkpoint, on validation episodes only.
 
     Each candidate (``{"model.zip": policy, "best_model.zip": policy}``) drives ``episodes``
-    seeded validation episodes (seeds from ``VALID_SEED0``, the validation split for procedural
-    layouts) with its deterministic policy, the headline mode; the highest success rate is
-    chosen, the final model on a tie. A single candidate is chosen without running anything.
-    The test episodes play no part: they score the chosen checkpoint once.
+    (default ``spec.select_episodes``) seeded validation episodes (seeds from ``VALID_SEED0``,
+    the validation split for procedural layouts) with its deterministic policy, the headline
+    mode; the highest success rate is
+    chosen, the final model on a tie. A single candidate is scored too: the rate of the chosen
+    checkpoint is what :func:`ship_best_model` compares runs by. The test episodes play no
+    part: they score the chosen checkpoint once.
 
     Returns:
-        ``{"chosen": <zip name>, "episodes": N, "validation_success": {<zip name>: rate}}``
-        (``episodes`` 0 and no rates for a single candidate).
+        ``{"chosen": <zip name>, "episodes": N, "validation_success": {<zip name>: rate}}``.
     """
     if list(candidates)[:1] != ["model.zip"]:
         raise ValueError(f"candidates must start with 'model.zip', got {list(candidates)}")
-    if len(candidates) == 1:
-        return {"chosen": "model.zip", "episodes": 0, "validation_success": {}}
+    episodes = spec.select_episodes if episodes is None else int(episodes)
     rates = {}
     for name, policy in candidates.items():
         summary, _ = evaluate_model(
@@ -811,8 +807,8 @@ def train_run(
     and, for the complex env, on 16 held-out layouts) and ``eval_episodes.csv``; with
     ``select_every`` also ``best_model.zip`` (and its card), ``best.json``, ``selection.csv`` and
     ``best_eval_episodes.csv``; ``eval.json``'s ``selection`` is the checkpoint chosen on
-    validation episodes (:func:`select_on_validation`); with ``bc_episodes`` ``bc.json``; with
-    ``curriculum="success"`` ``curriculum.csv``; for SAC ``replay_buffer.npz``.
+    ``select_episodes`` validation episodes (:func:`select_on_validation`); with
+    ``bc_episodes`` ``bc.json``; with ``curriculum="success"`` ``curriculum.csv``; for SAC ``replay_buffer.npz``.
 
     Returns:
         The ``eval.json`` content (with ``timesteps`` and ``train_wall_s``).
@@ -869,13 +865,18 @@ class _Candidate:
         return self.run_dir / ("best_model.zip" if self.prefix else "model.zip")
 
 
-def _best_candidate(results: Path, env: str, algo_prefix: str) -> _Candidate:
-    """The checkpoint with the highest evaluation success (deterministic or stochastic) among the
-    finished ``env`` runs below ``results`` whose configuration starts with ``algo_prefix``; the
-    first one found wins a tie (runs in name order, ``model.zip`` before ``best_model.zip``).
+def _best_candidate(
+    results: Path, env: str, algo_prefix: str, reward: str | None = None
+) -> _Candidate:
+    """The validated checkpoint of the best run: among the finished ``env`` runs below
+    ``results`` whose configuration starts with ``algo_prefix`` (and whose reward is ``reward``,
+    when given) and that hold a validation choice (``eval.json``'s ``selection``,
+    :func:`select_on_validation`), the one whose chosen checkpoint has the highest
+    deterministic validation success; the first in name order wins a tie. The test episodes play
+    no part in the choice.
 
     Raises:
-        FileNotFoundError: No such run with a model zip.
+        FileNotFoundError: No such run with a validation choice and its zip.
     """
     best: _Candidate | None = None
     for path in sorted(results.glob(f"{env}_*/eval.json")):
@@ -883,17 +884,21 @@ def _best_candidate(results: Path, env: str, algo_prefix: str) -> _Candidate:
         spec = json.loads((path.parent / "spec.json").read_text())
         if not spec["config"].startswith(algo_prefix):
             continue
-        for prefix in ("", "best_"):
-            for det, key in ((True, "eval"), (False, "eval_stochastic")):
-                cand = _Candidate(path.parent, prefix, det, -1.0)
-                if not cand.zip_path.exists() or prefix + key not in rep:
-                    continue
-                rate = rep[prefix + key]["success_rate"]
-                if rate > (best.success_rate if best else -1.0):
-                    best = _Candidate(path.parent, prefix, det, rate)
+        if reward is not None and spec["reward"] != reward:
+            continue
+        sel = rep.get("selection") or {}
+        chosen = sel.get("chosen")
+        rate = (sel.get("validation_success") or {}).get(chosen)
+        if rate is None:
+            continue
+        cand = _Candidate(path.parent, "best_" if chosen == "best_model.zip" else "", True, rate)
+        if cand.zip_path.exists() and rate > (best.success_rate if best else -1.0):
+            best = cand
     if best is None:
         raise FileNotFoundError(
-            f"no finished {env} {algo_prefix} run with a model.zip in {results}"
+            f"no finished {env} {algo_prefix} run"
+            + (f" with the {reward} reward" if reward else "")
+            + f" and a validation choice (eval.json 'selection') in {results}"
         )
     return best
 
@@ -904,20 +909,22 @@ def ship_best_model(
     env: str = "complex",
     algo_prefix: str = "ppo",
     check_episodes: int = 20,
+    reward: str | None = None,
 ) -> dict[str, Any]:
     """Copy the best finished run's model zip to ``dest`` with a JSON card beside it.
 
-    1. Pick the checkpoint (``model.zip`` or ``best_model.zip``) with the highest evaluation
-       success, deterministic or stochastic, among ``env`` runs whose configuration starts with
-       ``algo_prefix``.
+    1. Pick the run and checkpoint on validation only (:func:`_best_candidate`: the highest
+       deterministic validation success of a run's validated checkpoint, among ``env`` runs
+       whose configuration starts with ``algo_prefix`` and, when given, whose reward is
+       ``reward``).
     2. Load it (:func:`~cso_tutorial.navigation.policy.load_policy`: nothing unpickled) and
        re-measure it on the first ``check_episodes`` evaluation seeds (the test split for
        procedural layouts).
     3. Copy it (with its policy card and normalisation file, renamed after ``dest``, when it
        has them: :func:`~cso_tutorial.navigation.policy.load_policy` then acts on raw
-       observations) and write the card: the run, its steps, reward mode, options, the
-       evaluation mode that gave the best rate (``deterministic``), its 100-episode success rate
-       and the re-measured rate.
+       observations) and write the card: the run, its steps, reward mode, options, its
+       validation success, its deterministic test success on the 100 evaluation episodes (the
+       headline) and the re-measured rate.
 
     Raises:
         FileNotFoundError: No finished run with a model zip below ``results``.
@@ -926,7 +933,7 @@ def ship_best_model(
     import shutil
 
     results, dest = Path(results), Path(dest)
-    best = _best_candidate(results, env, algo_prefix)
+    best = _best_candidate(results, env, algo_prefix, reward)
     spec = RunSpec.from_json(json.loads((best.run_dir / "spec.json").read_text()))
     rep = json.loads((best.run_dir / "eval.json").read_text())
     policy = load_policy(best.zip_path)
@@ -961,7 +968,9 @@ def ship_best_model(
         "run_timesteps": rep["timesteps"],
         "train_wall_s": rep["train_wall_s"],
         "deterministic": best.deterministic,
-        "success_rate_100": best.success_rate,
+        "validation_success": best.success_rate,
+        "validation_episodes": rep["selection"]["episodes"],
+        "success_rate_100": rep[f"{p}eval"]["success_rate"],
         "eval": rep[f"{p}eval"],
         "eval_stochastic": rep.get(f"{p}eval_stochastic"),
         "eval_heldout_layouts": rep.get(f"{p}eval_heldout_layouts"),
@@ -969,7 +978,8 @@ def ship_best_model(
         f"success_rate_{check_episodes}": check["success_rate"],
         "eval_seeds": f"{EVAL_SEED0}..{EVAL_SEED0 + 99}"
         + (" (test split layouts)" if spec.layouts == "procedural" else ""),
-        "made_by": f"python -m cso_tutorial nav-ship-model --results {results} --out {dest}",
+        "made_by": f"python -m cso_tutorial nav-ship-model --results {results} --out {dest}"
+        + (f" --reward {reward}" if reward else ""),
     }
     atomic_write_text(dest.with_suffix(".json"), json.dumps(card, indent=1))
     return card
