@@ -808,7 +808,8 @@ def train_run(
     ``select_every`` also ``best_model.zip`` (and its card), ``best.json``, ``selection.csv`` and
     ``best_eval_episodes.csv``; ``eval.json``'s ``selection`` is the checkpoint chosen on
     ``select_episodes`` validation episodes (:func:`select_on_validation`); with
-    ``bc_episodes`` ``bc.json``; with ``curriculum="success"`` ``curriculum.csv``; for SAC ``replay_buffer.npz``.
+    ``bc_episodes`` ``bc.json``; with ``curriculum="success"`` ``curriculum.csv``; for SAC
+    ``replay_buffer.npz``.
 
     Returns:
         The ``eval.json`` content (with ``timesteps`` and ``train_wall_s``).
