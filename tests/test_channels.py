@@ -92,3 +92,22 @@ def test_shape_mismatch_is_a_clear_error():
         critic_channels(
             grid, np.zeros((3, 3), bool), (0.5, 0.5, 0), np.zeros((0, 2)), np.zeros((40, 40), bool)
         )
+
+
+@pytest.mark.parametrize("shape", [(87, 133), (600, 500), (302, 532), (961, 20)])
+def test_pooling_in_one_pass_equals_pooling_the_full_canvas(shape):
+    rng = np.random.default_rng(sum(shape))
+    grid = OccupancyGrid(shape, 0.05)
+    grid.log_odds[:] = rng.choice([-3.0, 0.0, 3.0], size=shape)
+    explorable = rng.random(shape) < 0.5
+    frontier = rng.random(shape) < 0.05
+    traj = rng.uniform(0, 0.05 * min(shape), size=(30, 2))
+    pose = (*traj[-1], 0.3)
+    full = critic_channels(grid, explorable, pose, traj, frontier)
+    for pool in (2, 4):
+        fast = critic_channels(grid, explorable, pose, traj, frontier, pool=pool)
+        assert fast.dtype == np.float32 and fast.shape == (6, 480 // pool, 480 // pool)
+        np.testing.assert_array_equal(fast, max_pool(full, pool))
+    for bad in (0, 7, 2.0, True):
+        with pytest.raises(ValueError, match="pool"):
+            critic_channels(grid, explorable, pose, traj, frontier, pool=bad)

@@ -99,9 +99,7 @@ def test_the_csv_rows_hold_the_tables_numbers_and_give_back_its_pairs(times, tmp
         w.writerows(rows)
     with path.open() as f:
         back = list(csv.DictReader(f))
-    assert [(p.a, p.b, p.paper) for p in pr.pairs_from_rows(back)] == [
-        (p.a, p.b, p.paper) for p in pr.paper_pairs(times)
-    ]
+    assert pr.pairs_from_rows(back) == pr.paper_pairs(times)  # the same pairs and orders
 
 
 def test_ordering_agreement_on_a_hand_made_example():

@@ -370,10 +370,12 @@ def ordering_agreement(paper: dict[str, float], ours: dict[str, float]) -> list[
 
 def paper_pairs(times: ReplayTimes) -> list[PairOrder]:
     """:func:`ordering_agreement` of ``times``' rows that stand for a paper row (mean select
-    ms against the paper's seconds)."""
+    ms, rounded to 3 decimals as :func:`times_rows` writes them, against the paper's
+    seconds)."""
     order = list(PAPER_ROW)
     rows = sorted((r for r in times.rows if r.name in PAPER_ROW), key=lambda r: order.index(r.name))
-    ours = {r.name: r.mean_ms for r in rows if not r.skipped}
+    # rounded as times.csv stores them, so the pairs recomputed from that file are these
+    ours = {r.name: round(r.mean_ms, 3) for r in rows if not r.skipped}
     paper = {name: PAPER_TABLE1[PAPER_ROW[name]] for name in ours}
     return ordering_agreement(paper, ours)
 

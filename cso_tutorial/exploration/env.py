@@ -47,7 +47,7 @@ import numpy as np
 from gymnasium import spaces
 from scipy import ndimage
 
-from ..mapping.channels import critic_channels, max_pool
+from ..mapping.channels import critic_channels
 from ..mapping.entropy import R_INFO_M, frontier_entropy
 from ..mapping.frontiers import (
     MIN_CLUSTER_CELLS,
@@ -877,14 +877,14 @@ class ExplorationEnv(gym.Env):
         edges[:n, robot] = geo
         edges = np.where(np.isfinite(edges), np.minimum(edges, UNREACHABLE_M), UNREACHABLE_M)
         if cfg.map_channels:
-            channels = critic_channels(
+            map_obs = critic_channels(  # == max_pool(full canvas, MAP_POOL), in one pass
                 self.grid,
                 self.plan.reachable,
                 self.world.pose,
                 np.asarray(self.trajectory),
                 dec.frontier,
+                pool=MAP_POOL,
             )
-            map_obs = max_pool(channels, MAP_POOL)
         else:
             map_obs = empty_map()
         self._map_ms = (time.perf_counter() - t0) * 1e3

@@ -98,6 +98,7 @@ def critic_channels(
     frontier: np.ndarray,
     robot_radius_m: float = ROBOT_RADIUS_M,
     canvas: int = CANVAS,
+    pool: int = 1,
 ) -> np.ndarray:
     """The six channels on the ``canvas x canvas`` canvas, float32 in {0, 1}.
 
@@ -109,13 +110,22 @@ def critic_channels(
         frontier: ``(H, W)`` boolean frontier mask (:func:`~.frontiers.frontier_mask`).
         robot_radius_m: Radius of the robot-position disc, metres.
         canvas: Side of the square canvas, cells.
+        pool: A further max-pooling factor (a divisor of ``canvas``): the result equals
+            ``max_pool(critic_channels(...), pool)`` exactly, computed on the boolean masks in
+            one pass (the full float canvas is never built; the exploration env's pooled map
+            observation uses it).
 
     Returns:
-        ``(6, canvas, canvas)`` float32, channels in :data:`CHANNELS` order.
+        ``(6, canvas // pool, canvas // pool)`` float32, channels in :data:`CHANNELS` order.
 
     Raises:
-        ValueError: ``explorable`` or ``frontier`` does not have the grid's shape.
+        ValueError: ``explorable`` or ``frontier`` does not have the grid's shape, or ``pool``
+            is not a positive divisor of ``canvas``.
     """
+    if isinstance(pool, bool) or not isinstance(pool, int | np.integer) or pool < 1:
+        raise ValueError(f"critic_channels: pool must be an integer >= 1, got {pool!r}")
+    if canvas % pool:
+        raise ValueError(f"critic_channels: pool {pool} does not divide the canvas {canvas}")
     for name, arr in (("explorable", explorable), ("frontier", frontier)):
         if np.shape(arr) != grid.shape:
             raise ValueError(
@@ -131,10 +141,13 @@ def critic_channels(
             np.asarray(explorable, dtype=bool),
         ]
     )
-    k = canvas_factor(grid.shape, canvas)
+    # Pooling by k (to fit the canvas) and then by ``pool`` is one pooling by k * pool: both pad
+    # with zeros at the far sides, and the blocks nest.
+    k = canvas_factor(grid.shape, canvas) * int(pool)
     if k > 1:
         stack = max_pool(stack, k)
-    out = np.zeros((len(CHANNELS), canvas, canvas), dtype=np.float32)
+    side = canvas // int(pool)
+    out = np.zeros((len(CHANNELS), side, side), dtype=np.float32)
     h, w = stack.shape[1:]
     out[:, :h, :w] = stack
     return out
