@@ -1,4 +1,4 @@
-"""The self-checking exercises of notebooks 00, 05 and 09.
+"""The self-checking exercises of notebooks 00, 05, 09 and 09b.
 
 For every checker: a stub that still raises ``NotImplementedError`` gets the "not attempted yet"
 verdict without an exception; the reference solution in ``solutions/`` passes; typical wrong
@@ -268,8 +268,48 @@ def pooled_inverse_weights(decisions, mean_ms):
     return float(np.average(mean_ms, weights=1.0 / decisions))
 
 
+def _order(x, y):
+    return "<" if x < y else ">" if x > y else "="
+
+
+def _pairs(paper, ours, rows=None, keep_ties=False, agree=None, ours_order=_order):
+    rows = [r for r in ours if r in paper and np.isfinite(ours[r])] if rows is None else rows
+    out = []
+    for k, a in enumerate(rows):
+        for b in rows[k + 1 :]:
+            p, o = _order(paper[a], paper[b]), ours_order(ours[a], ours[b])
+            if p != "=" or keep_ties:
+                out.append((a, b, p, o, p == o if agree is None else agree(p, o)))
+    return out
+
+
+def order_keeps_paper_ties(paper, ours):  # a tie in the paper kept as a pair
+    return _pairs(paper, ours, keep_ties=True)
+
+
+def order_keeps_nan(paper, ours):  # a row with no time (NaN) still paired
+    return _pairs(paper, ours, rows=[r for r in ours if r in paper])
+
+
+def order_of_the_paper(paper, ours):  # the rows in the paper's order, not ours
+    return _pairs(paper, ours, rows=[r for r in paper if r in ours and np.isfinite(ours[r])])
+
+
+def order_equal_counts_as_agree(paper, ours):  # "=" in ours taken as agreeing
+    return _pairs(paper, ours, agree=lambda p, o: p == o or o == "=")
+
+
+def order_reversed_ours(paper, ours):  # ours compared b against a
+    return _pairs(paper, ours, ours_order=lambda x, y: _order(y, x))
+
+
+def order_no_equal(paper, ours):  # equal times in ours read as ">"
+    return _pairs(paper, ours, ours_order=lambda x, y: "<" if x < y else ">")
+
+
 # ---------------------------------------------------------------- the checkers, by notebook
 S00, S05, S09 = "00_overview", "05_greedy_exploration", "09_evaluation"
+S09B = "09b_comparators"
 
 CHECKERS = {
     "size_category": (
@@ -343,6 +383,18 @@ CHECKERS = {
         [(S09, "pooled_ms")],
         [pooled_unweighted, pooled_median, pooled_over_episodes, pooled_inverse_weights],
     ),
+    "ordering_agreement": (
+        eval_ex.check_ordering_agreement,
+        [(S09B, "ordering_agreement")],
+        [
+            order_keeps_paper_ties,
+            order_keeps_nan,
+            order_of_the_paper,
+            order_equal_counts_as_agree,
+            order_reversed_ours,
+            order_no_equal,
+        ],
+    ),
 }
 REFERENCES = [(name, s, fn) for name, (_, refs, _) in CHECKERS.items() for s, fn in refs]
 WRONG = [(name, fn) for name, (_, _, wrongs) in CHECKERS.items() for fn in wrongs]
@@ -414,6 +466,9 @@ def test_every_checker_has_wrong_answers():
         ("answer is None", expl_ex.check_steps_to, steps_never_minus_one),
         ("hold their final coverage", eval_ex.check_mean_curve, curve_zero_after_end),
         ("more decisions counts more", eval_ex.check_pooled_planning_ms, pooled_unweighted),
+        ("a tie in the paper", eval_ex.check_ordering_agreement, order_keeps_paper_ties),
+        ("no time in ours", eval_ex.check_ordering_agreement, order_keeps_nan),
+        ("order of ours", eval_ex.check_ordering_agreement, order_of_the_paper),
     ],
 )
 def test_messages_name_the_rule(pattern, checker, wrong):
@@ -425,6 +480,7 @@ ANSWERS = {
     S00: ["size_category", "greedy_dist"],
     S05: ["my_greedy_dist", "my_greedy_info", "my_steps_to", "my_reward"],
     S09: ["early_late_gap", "mean_curve", "pooled_ms"],
+    S09B: ["ordering_agreement"],
 }
 
 

@@ -1,10 +1,12 @@
-"""Self-checking exercises of notebooks 00 (the course tour) and 09 (evaluation).
+"""Self-checking exercises of notebooks 00 (the course tour), 09 (evaluation) and 09b (the CSO
+paper's other comparators).
 
 Each ``check_*`` takes the reader's function, runs it on fixed boundary cases (an area exactly on
 a category edge, a window of one step, an episode that ends long before the others, episodes of
-very different lengths) and on seeded random cases, and compares it with the library:
-:func:`~cso_tutorial.world.floorplan.size_category`, :func:`~.compare.early_late`,
-:func:`~.report.mean_curves` and :func:`~.report.planning_table`. It returns a one-line verdict:
+very different lengths, a tie in the paper's Table 1, a policy with no time) and on seeded random
+cases, and compares it with the library: :func:`~cso_tutorial.world.floorplan.size_category`,
+:func:`~.compare.early_late`, :func:`~.report.mean_curves`, :func:`~.report.planning_table` and
+:func:`~.planning_replay.ordering_agreement`. It returns a one-line verdict:
 "... correct on all N cases", or "... not attempted yet" while the function still raises
 ``NotImplementedError``. A wrong answer (a wrong value or shape, or an exception) raises
 ``AssertionError`` naming the first failing case, what the library gives there and the rule it
@@ -22,6 +24,7 @@ import numpy as np
 
 from ..checking import NotAttempted, call_case, not_attempted, passed
 from ..world.floorplan import SIZE_CATEGORIES, size_category
+from . import planning_replay
 from .compare import early_late
 from .report import mean_curves, planning_table
 
@@ -250,6 +253,194 @@ def check_pooled_planning_ms(fn: Callable[[np.ndarray, np.ndarray], float], n: i
                 f"{case}: got {float(arr):.4f}, want {want['mean_ms']} ms; it is the mean over "
                 "every decision of the policy, so an episode with more decisions counts more"
             )
+    except NotAttempted:
+        return not_attempted(name)
+    return passed(name, len(cases))
+
+
+# ------------------------------------------------------------------------------ notebook 09b
+def _paper_times(names: list[str]) -> dict[str, float]:
+    """The paper's Table 1 time (s) of each of our policies that stands for one of its rows."""
+    table, row = planning_replay.PAPER_TABLE1, planning_replay.PAPER_ROW
+    return {name: table[row[name]] for name in names if name in row}
+
+
+#: ``(policies with a paper row, our times in ms, why)``: the fixed cases of the exercise.
+_ORDERING_FIXED = (
+    (
+        ["greedy-dist", "ans", "cso"],
+        {"greedy-dist": 0.02, "ans": 3.5, "cso": 2.4},
+        "three rows, every pair ordered in the paper",
+    ),
+    (
+        ["greedy-dist", "greedy-info", "cso"],
+        {"greedy-dist": 0.02, "greedy-info": 0.03, "cso": 2.4},
+        "both greedy policies stand for the paper's one Greedy row: a tie in the paper",
+    ),
+    (
+        ["ans", "ariadne", "cso"],
+        {"ans": float("nan"), "ariadne": 3.7, "cso": 2.4},
+        "ans has no time in ours (NaN)",
+    ),
+    (
+        ["ariadne", "neural-comapping"],
+        {"ariadne": 1.5, "neural-comapping": 1.5},
+        "two equal times in ours",
+    ),
+    (
+        ["greedy-info", "rrt-info"],
+        {"greedy-info": 0.02, "frontier-cost": 0.03, "rrt-info": 13.2},
+        "frontier-cost has no row in the paper",
+    ),
+    (
+        ["cso", "ans", "rrt-info"],
+        {"rrt-info": 13.2, "cso": 2.4, "ans": 3.5},
+        "ours lists the rows in another order than the paper",
+    ),
+    (["cso"], {"cso": 2.4}, "a single row: no pair"),
+    ([], {}, "no rows at all"),
+)
+
+
+def _ordering_cases(rng: np.random.Generator, n: int) -> Iterator[tuple[dict, dict, str]]:
+    """``(paper, ours, why)``: ``paper`` maps a row to the paper's seconds, ``ours`` to our ms."""
+    nan = float("nan")
+    for names, ours, why in _ORDERING_FIXED:
+        yield _paper_times(names), dict(ours), why
+    everyone = list(planning_replay.PAPER_ROW)
+    yield (
+        _paper_times(everyone),
+        dict(zip(everyone, [0.02, 0.02, 3.5, 13.2, 3.7, 1.7, 2.5], strict=True)),
+        "every row of the paper, greedy twice",
+    )
+    extra = ["frontier-cost", "random", "oracle"]
+    for _ in range(n):
+        names = list(rng.permutation(everyone + extra))[: int(rng.integers(0, 11))]
+        # times on a coarse grid, so that some are equal; some rows have none (NaN)
+        ours = {
+            str(k): nan if rng.random() < 0.15 else float(rng.integers(1, 12)) / 4 for k in names
+        }
+        paper = _paper_times([str(k) for k in rng.permutation(everyone)])
+        if rng.random() < 0.3:  # the paper's times need not be Table 1's for the rule to hold
+            paper = {k: float(rng.integers(1, 5)) / 100 for k in paper}
+        yield paper, ours, "random case"
+
+
+def _pair_tuples(case: str, got: Any) -> list[tuple]:
+    """The reader's pairs as ``(a, b, paper, ours, agree)`` tuples (a
+    :class:`~.planning_replay.PairOrder` is read by its fields)."""
+    fields = ("a", "b", "paper", "ours", "agree")
+    want = "a list of (a, b, paper, ours, agree) tuples"
+    if isinstance(got, str | bytes | dict) or not hasattr(got, "__iter__"):
+        raise AssertionError(f"{case}: got {got!r}, want {want}")
+    out = []
+    for item in got:
+        if all(hasattr(item, f) for f in fields):
+            t = tuple(getattr(item, f) for f in fields)
+        elif isinstance(item, tuple | list) and len(item) == len(fields):
+            t = tuple(item)
+        else:
+            raise AssertionError(f"{case}: got the item {item!r}, want {want}")
+        if not isinstance(t[4], bool | np.bool_):
+            raise AssertionError(
+                f"{case}: the item {item!r} has agree = {t[4]!r}; want True or False"
+            )
+        out.append((str(t[0]), str(t[1]), str(t[2]), str(t[3]), bool(t[4])))
+    return out
+
+
+def _ordering_hint(case: str, paper: dict, ours: dict, got: list, want: list) -> str | None:
+    """Why ``got`` differs from ``want`` (None when it does not)."""
+    by_pair = {(a, b): (p, o, ok) for a, b, p, o, ok in want}
+
+    def no_time(x: str) -> bool:
+        return not np.isfinite(ours.get(x, np.nan))
+
+    for a, b, p, o, ok in got:
+        if (a, b) not in by_pair:
+            if (b, a) in by_pair:
+                why = (
+                    f"{b} comes before {a} in ours, so the pair is ({b}, {a}): the pairs follow "
+                    "the order of ours"
+                )
+            elif a not in ours or b not in ours:
+                x = a if a not in ours else b
+                why = f"{x} is not a row of ours: only rows of ours are paired"
+            elif a not in paper or b not in paper:
+                x = a if a not in paper else b
+                why = f"{x} has no row in the paper, so none of its pairs has a paper order"
+            elif no_time(a) or no_time(b):
+                x = a if no_time(a) else b
+                why = f"{x} has no time in ours ({ours.get(x)!r}): leave its pairs out"
+            elif paper[a] == paper[b]:
+                why = (
+                    f"the paper gives {a} and {b} the same time ({paper[a]} s): a tie in the "
+                    "paper says nothing about order, so leave the pair out"
+                )
+            else:
+                why = "it is not a pair of two rows of ours"
+            return f"{case}: your answer holds the pair ({a}, {b}), which it should not; {why}"
+        wp, wo, wok = by_pair[(a, b)]
+        if p != wp:
+            return (
+                f"{case}: pair ({a}, {b}): paper order {p!r}, want {wp!r} (the paper: {a} "
+                f"{paper[a]} s, {b} {paper[b]} s); '<' when a's time is smaller than b's, '>' "
+                "when it is larger"
+            )
+        if o != wo:
+            return (
+                f"{case}: pair ({a}, {b}): our order {o!r}, want {wo!r} (ours: {a} {ours[a]} ms, "
+                f"{b} {ours[b]} ms); '<' when a's time is smaller than b's, '>' when it is larger, "
+                "'=' when they are equal"
+            )
+        if ok != wok:
+            return (
+                f"{case}: pair ({a}, {b}) with orders {p!r} and {o!r}: agree {ok}, want {wok}; "
+                "agree is True exactly when our order is the paper's"
+            )
+    missing = [(a, b) for a, b, *_ in want if (a, b) not in {(x, y) for x, y, *_ in got}]
+    if missing:
+        a, b = missing[0]
+        return (
+            f"{case}: the pair ({a}, {b}) is missing; every pair of rows that have a time in ours "
+            f"and different times in the paper counts ({len(want)} pairs here)"
+        )
+    if len(got) != len(want):
+        return f"{case}: {len(got)} pairs, want {len(want)}: a pair appears more than once"
+    if got != want:
+        return (
+            f"{case}: the right pairs in another order; go through the rows in the order of "
+            "ours, each row paired with every row after it"
+        )
+    return None
+
+
+def check_ordering_agreement(
+    fn: Callable[[dict[str, float], dict[str, float]], list], n: int = 200
+) -> str:
+    """Exercise 09b.1: ``fn(paper, ours)``: which pairs of rows keep the paper's order in ours,
+    as :func:`~.planning_replay.ordering_agreement`.
+
+    ``paper`` maps a row to the paper's time (s), ``ours`` a row to our time (ms; NaN: no
+    time). The answer lists every pair ``(a, b)`` of rows that are in both, have a finite time
+    in ours and different times in the paper, ``a`` before ``b`` in the order of ``ours``, as a
+    tuple ``(a, b, paper, ours, agree)``: the two orders (``"<"``, ``">"`` or ``"="``, a against
+    b) and whether they are the same.
+    """
+    name = "check_ordering_agreement"
+    cases = list(_ordering_cases(np.random.default_rng(9), n))
+    try:
+        for paper, ours, why in cases:
+            want = [
+                (p.a, p.b, p.paper, p.ours, p.agree)
+                for p in planning_replay.ordering_agreement(paper, ours)
+            ]
+            shown = {k: round(v, 3) for k, v in ours.items()}
+            case = f"paper {paper}, ours {shown} ({why})"
+            got = _pair_tuples(case, _call(fn, case, dict(paper), dict(ours)))
+            hint = _ordering_hint(case, paper, ours, got, want)
+            if hint:
+                raise AssertionError(hint)
     except NotAttempted:
         return not_attempted(name)
     return passed(name, len(cases))
