@@ -30,6 +30,10 @@ POLICY_NAMES = {
     "greedy-info": "Greedy-Info",
     "random": "Random (valid frontier)",
     "frontier-cost": "Frontier cost (explore_lite)",
+    "ans": "ANS (Active Neural SLAM's global policy)",
+    "neural-comapping": "NeuralCoMapping (single robot)",
+    "ariadne": "ARiADNE",
+    "rrt-info": "RRT-Info (UPEN's RRT, scored by information gain)",
     "oracle": "Oracle (privileged: reads the ground truth)",
 }
 
@@ -166,6 +170,72 @@ def ablation_block(folder: Path) -> str:
     return path.read_text().strip() + "\n" if path.is_file() else "(not run yet)\n"
 
 
+def comparators_block(root: Path) -> str:
+    """Per regime: each of the CSO paper's comparators against CSO (``paired_vs_cso.csv``), all
+    scenes: steps to 95 % (relative) and final coverage (difference)."""
+    from ..evaluation.compare import regime_results
+    from ..evaluation.report import read_csv
+
+    lines = [
+        "| regime | policy | steps to 95 % against CSO: relative difference [95 % interval] "
+        "| final coverage against CSO: difference [95 % interval] |",
+        "| --- | --- | --- | --- |",
+    ]
+    shown = ("ans", "neural-comapping", "ariadne", "rrt-info", "greedy-info", "greedy-dist")
+    found = False
+    for regime, folder in regime_results(root):
+        path = folder / "paired_vs_cso.csv"
+        if not path.is_file():
+            continue
+        rows = {(r["policy"], r["metric"]): r for r in read_csv(path) if r["category"] == "all"}
+        for policy in shown:
+            steps, cov = rows.get((policy, "steps_to_95")), rows.get((policy, "final_coverage"))
+            if steps is None or cov is None:
+                continue
+            found = True
+            lines.append(
+                f"| `{regime}` | {display_name(policy)} | {_pct(steps['relative'])} % "
+                f"[{_pct(steps['relative_low'])}, {_pct(steps['relative_high'])}]: "
+                f"{steps['verdict']} | {float(cov['mean_diff']):+.4f} "
+                f"[{float(cov['ci_low']):+.4f}, {float(cov['ci_high']):+.4f}]: {cov['verdict']} |"
+            )
+    return "\n".join(lines) + "\n" if found else "(not run yet)\n"
+
+
+def planning_replay_block(folder: Path) -> str:
+    """The planning-time table on identical decision states (``planning_replay/table.md``,
+    written by ``benchmarks/bench_planning_table.py``)."""
+    path = folder / "table.md"
+    return path.read_text().strip() + "\n" if path.is_file() else "(not run yet)\n"
+
+
+def full_budget_block(folder: Path) -> str:
+    """CSO against both greedy policies with every episode run to its step budget (no 0.98
+    stop; ``evaluate --coverage-goal 1``): coverage at the budget and steps to 95 %."""
+    from ..evaluation.report import read_csv
+    from ..evaluation.stats import paired_difference
+
+    path = folder / "episodes.csv"
+    if not path.is_file():
+        return "(not run yet)\n"
+    rows = read_csv(path)
+    lines = [
+        "| CSO against | episodes | coverage at the step budget: difference [95 % interval] "
+        "| steps to 95 %: relative difference [95 % interval] |",
+        "| --- | --- | --- | --- |",
+    ]
+    for baseline in ("greedy-info", "greedy-dist"):
+        cov = paired_difference(rows, "cso", baseline, "final_coverage", lower_is_better=False)
+        steps = paired_difference(rows, "cso", baseline, "steps_to_95")
+        n = sum(r["policy"] == "cso" for r in rows)
+        lines.append(
+            f"| {display_name(baseline)} | {n} | {cov.mean:+.4f} [{cov.lo:+.4f}, {cov.hi:+.4f}]: "
+            f"{cov.verdict} | {_pct(steps.relative)} % [{_pct(steps.relative_lo)}, "
+            f"{_pct(steps.relative_hi)}]: {steps.verdict} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
 def navigation_block(folder: Path) -> str:
     """The study's table (``results.md``, itself generated from the run folders)."""
     return (folder / "results.md").read_text().strip() + "\n"
@@ -178,6 +248,9 @@ def generated_blocks() -> dict[str, str]:
         "exploration": exploration_block(results / "exploration"),
         "cso-seeds": cso_seeds_block(results / "exploration"),
         "cso-ablation": ablation_block(results / "cso_ablation"),
+        "comparators": comparators_block(results / "exploration"),
+        "planning-replay": planning_replay_block(results / "exploration" / "planning_replay"),
+        "full-budget": full_budget_block(results / "exploration_full_budget" / "depth"),
         "navigation": navigation_block(results / "navigation"),
     }
 
