@@ -27,7 +27,7 @@ def test_the_batched_ppo_is_asked_for_by_name_and_builds_its_minibatches():
     from cso_tutorial.navigation.study import DEFAULT_CONFIGS, build_model, make_vec_env
 
     assert "ppo_batched" in CONFIGS and "ppo_batched" not in DEFAULT_CONFIGS
-    assert set(DEFAULT_CONFIGS) == set(CONFIGS) - {"ppo_batched"}
+    assert set(DEFAULT_CONFIGS) == set(CONFIGS) - {"ppo_batched", "a2c_batched"}
     spec = RunSpec(env="simple", config="ppo_batched", n_envs=2)
     env = make_vec_env(spec)
     try:

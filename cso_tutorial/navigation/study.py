@@ -20,6 +20,8 @@ sparse rewards poorly):
   (SB3's default 64 makes 512 gradient steps per 16-env rollout of 2048 steps, each paying a
   fixed per-call cost; with 16 envs this is 8192 samples per rollout in 8 minibatches, the
   many-env setting of CleanRL's and SB3-zoo's continuous-control configurations).
+* ``a2c_batched``: ``a2c_tuned`` for many envs: 32 steps per env per update (512 transitions
+  with 16 envs), Adam at 7e-4 decayed linearly to 0, advantages normalised, GAE 0.95.
 * ``a2c_default``: A2C with SB3's defaults (5-step returns, RMSprop, no advantage normalisation).
 * ``a2c_tuned``: A2C with longer rollouts (64 steps), GAE 0.95, Adam and normalised advantages:
   5-step bootstrapped returns hardly carry a sparse goal reward back to the start, which is the
@@ -114,6 +116,18 @@ CONFIGS: dict[str, tuple[str, dict[str, Any]]] = {
         {"n_steps": 512, "batch_size": 1024, "learning_rate": "linear:3e-4"},
     ),
     "a2c_default": ("A2C", {}),
+    "a2c_batched": (
+        "A2C",
+        {
+            "n_steps": 32,
+            "gae_lambda": 0.95,
+            "learning_rate": "linear:7e-4",
+            "use_rms_prop": False,
+            "normalize_advantage": True,
+            "ent_coef": 0.0,
+            "max_grad_norm": 0.5,
+        },
+    ),
     "a2c_tuned": (
         "A2C",
         {
@@ -127,9 +141,9 @@ CONFIGS: dict[str, tuple[str, dict[str, Any]]] = {
         },
     ),
 }
-#: What ``study`` trains by default: the paper's comparison (``ppo_batched`` is the many-env
-#: setting of the issue-level runs, asked for by name).
-DEFAULT_CONFIGS = tuple(c for c in CONFIGS if c != "ppo_batched")
+#: What ``study`` trains by default: the paper's comparison (``ppo_batched`` and ``a2c_batched``
+#: are the many-env settings of the protocol runs, asked for by name).
+DEFAULT_CONFIGS = tuple(c for c in CONFIGS if c not in ("ppo_batched", "a2c_batched"))
 #: Off-policy configurations (see the module text), kept apart from the paper's PPO/A2C ones.
 OFF_POLICY_CONFIGS: dict[str, tuple[str, dict[str, Any]]] = {
     "sac": (
