@@ -9,7 +9,12 @@
 
 Prints both figures and the 2-worker speed-up. Run it on an otherwise idle machine:
 
-    python benchmarks/bench_train_throughput.py [--episodes 16]
+    python benchmarks/bench_train_throughput.py [--episodes 16] [--settings 1x1 2x1 2x2]
+        [--no-search]
+
+``--settings WxT`` runs only those PPO settings (W workers, T update threads). To set two
+versions of the library side by side in one sitting, run the script twice with ``PYTHONPATH``
+pointing at each checkout (the script only uses the training API both share).
 """
 
 from __future__ import annotations
@@ -68,19 +73,36 @@ def search_rate(out: Path) -> tuple[int, float]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=16, help="PPO episodes per run")
+    parser.add_argument(
+        "--settings",
+        nargs="+",
+        default=["1x1", "2x1", "2x2"],
+        help="PPO settings WORKERSxTHREADS (default 1x1 2x1 2x2)",
+    )
+    parser.add_argument("--no-search", action="store_true", help="skip the blend search")
     args = parser.parse_args()
+    try:
+        settings = [tuple(int(v) for v in s.split("x")) for s in args.settings]
+    except ValueError:
+        parser.error(f"--settings must be WORKERSxTHREADS, e.g. 2x2; got {args.settings}")
+    import cso_tutorial
+
+    print(f"cso_tutorial from {Path(cso_tutorial.__file__).parent}; load {os.getloadavg()[0]:.2f}")
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
         rates = {}
-        for workers, threads in ((1, 1), (2, 1), (2, 2)):
+        for workers, threads in settings:
             n, s = ppo_rate(workers, args.episodes, out, threads)
             rates[workers, threads] = 3600 * n / s
             print(
                 f"PPO, {workers} worker(s), {threads} update thread(s): {n} decisions in "
                 f"{s:.1f} s = {rates[workers, threads]:,.0f}/h"
             )
-        print(f"PPO speed-up with 2 workers: {rates[2, 1] / rates[1, 1]:.2f}x")
-        print(f"... and with 2 update threads as well: {rates[2, 2] / rates[1, 1]:.2f}x")
+        if {(1, 1), (2, 1), (2, 2)} <= set(rates):
+            print(f"PPO speed-up with 2 workers: {rates[2, 1] / rates[1, 1]:.2f}x")
+            print(f"... and with 2 update threads as well: {rates[2, 2] / rates[1, 1]:.2f}x")
+        if args.no_search:
+            return
         n, s = search_rate(out)
         print(f"blend search, 2 workers: {n} model decisions in {s:.1f} s = {3600 * n / s:,.0f}/h")
 

@@ -241,6 +241,13 @@ def navigation_block(folder: Path) -> str:
     return (folder / "results.md").read_text().strip() + "\n"
 
 
+def navigation_protocol_block(folder: Path) -> str:
+    """The protocol table of the procedural-layout study (``protocol.md``, written by ``study
+    --report-only`` from its run folders and the gap follower's test episodes)."""
+    path = folder / "protocol.md"
+    return path.read_text().strip() + "\n" if path.is_file() else "(not run yet)\n"
+
+
 def generated_blocks() -> dict[str, str]:
     """Every block's content, from the files in ``data/``."""
     results = data_dir() / "results"
@@ -252,6 +259,7 @@ def generated_blocks() -> dict[str, str]:
         "planning-replay": planning_replay_block(results / "exploration" / "planning_replay"),
         "full-budget": full_budget_block(results / "exploration_full_budget" / "depth"),
         "navigation": navigation_block(results / "navigation"),
+        "navigation-protocol": navigation_protocol_block(results / "navigation_procedural"),
     }
 
 
