@@ -203,7 +203,7 @@ def test_two_episode_training_run_writes_checkpoint_logs_and_card(run):
 
 
 def test_bad_policy_arguments_raise(run, tmp_path):
-    with pytest.raises(FileNotFoundError, match="train_ariadne"):
+    with pytest.raises(FileNotFoundError, match="train-comparator ariadne"):
         make_ariadne_policy(checkpoint=tmp_path / "missing")
     with pytest.raises(ValueError, match="deterministic"):
         make_ariadne_policy(checkpoint=run, deterministic="yes")

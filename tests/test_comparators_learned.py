@@ -338,7 +338,11 @@ def test_sampling_policies_repeat_with_their_seed(runs, states):
 @pytest.mark.parametrize("make", [make_neural_comapping_policy, make_ans_policy])
 def test_bad_policy_arguments_raise(runs, make, tmp_path):
     folder = runs["ncm"] if make is make_neural_comapping_policy else runs["ans"]
-    hint = "train_neural_comapping" if make is make_neural_comapping_policy else "train_ans"
+    hint = (
+        "train-comparator neural-comapping"
+        if make is make_neural_comapping_policy
+        else "train-comparator ans"
+    )
     with pytest.raises(FileNotFoundError, match=hint):
         make(checkpoint=tmp_path / "missing")
     with pytest.raises(ValueError, match="deterministic"):
@@ -352,7 +356,10 @@ def test_bad_policy_arguments_raise(runs, make, tmp_path):
 def test_missing_default_checkpoint_names_the_training_command():
     from cso_tutorial.cso import ans, neural_comapping
 
-    for module, hint in ((neural_comapping, "train_neural_comapping"), (ans, "train_ans")):
+    for module, hint in (
+        (neural_comapping, "train-comparator neural-comapping"),
+        (ans, "train-comparator ans"),
+    ):
         if (module.default_checkpoint() / "config.json").exists():
             continue  # trained and shipped since: nothing to check
         with pytest.raises(FileNotFoundError, match=hint):

@@ -918,6 +918,34 @@ def _best_candidate(
     return best
 
 
+def _model_card(best, spec, rep, policy, env, check, check_episodes) -> dict[str, Any]:
+    """The JSON card of a shipped model (:func:`ship_best_model` adds ``made_by``)."""
+    p = best.prefix
+    return {
+        "run": best.run_dir.name,
+        "checkpoint": best.zip_path.name,
+        "env": env,
+        "config": spec.config,
+        "reward": spec.reward,
+        "curriculum": spec.curriculum,
+        "options": spec_options(spec),
+        "timesteps": int(policy.model.num_timesteps),
+        "run_timesteps": rep["timesteps"],
+        "train_wall_s": rep["train_wall_s"],
+        "deterministic": best.deterministic,
+        "validation_success": best.success_rate,
+        "validation_episodes": rep["selection"]["episodes"],
+        "success_rate_100": rep[f"{p}eval"]["success_rate"],
+        "eval": rep[f"{p}eval"],
+        "eval_stochastic": rep.get(f"{p}eval_stochastic"),
+        "eval_heldout_layouts": rep.get(f"{p}eval_heldout_layouts"),
+        "eval_heldout_layouts_stochastic": rep.get(f"{p}eval_heldout_layouts_stochastic"),
+        f"success_rate_{check_episodes}": check["success_rate"],
+        "eval_seeds": f"{EVAL_SEED0}..{EVAL_SEED0 + 99}"
+        + (" (test split layouts)" if spec.layouts == "procedural" else ""),
+    }
+
+
 def ship_best_model(
     results: str | Path,
     dest: str | Path,
@@ -970,32 +998,10 @@ def ship_best_model(
             frame_stack=policy.frame_stack,
             observation=policy.observation,
         )
-    p = best.prefix
-    card = {
-        "run": best.run_dir.name,
-        "checkpoint": best.zip_path.name,
-        "env": env,
-        "config": spec.config,
-        "reward": spec.reward,
-        "curriculum": spec.curriculum,
-        "options": spec_options(spec),
-        "timesteps": int(policy.model.num_timesteps),
-        "run_timesteps": rep["timesteps"],
-        "train_wall_s": rep["train_wall_s"],
-        "deterministic": best.deterministic,
-        "validation_success": best.success_rate,
-        "validation_episodes": rep["selection"]["episodes"],
-        "success_rate_100": rep[f"{p}eval"]["success_rate"],
-        "eval": rep[f"{p}eval"],
-        "eval_stochastic": rep.get(f"{p}eval_stochastic"),
-        "eval_heldout_layouts": rep.get(f"{p}eval_heldout_layouts"),
-        "eval_heldout_layouts_stochastic": rep.get(f"{p}eval_heldout_layouts_stochastic"),
-        f"success_rate_{check_episodes}": check["success_rate"],
-        "eval_seeds": f"{EVAL_SEED0}..{EVAL_SEED0 + 99}"
-        + (" (test split layouts)" if spec.layouts == "procedural" else ""),
-        "made_by": f"python -m cso_tutorial nav-ship-model --results {results} --out {dest}"
-        + (f" --reward {reward}" if reward else ""),
-    }
+    card = _model_card(best, spec, rep, policy, env, check, check_episodes)
+    card["made_by"] = f"python -m cso_tutorial nav-ship-model --results {results} --out {dest}" + (
+        f" --reward {reward}" if reward else ""
+    )
     atomic_write_text(dest.with_suffix(".json"), json.dumps(card, indent=1))
     return card
 
