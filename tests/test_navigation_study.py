@@ -194,3 +194,21 @@ def test_the_checkpoint_is_chosen_on_validation_episodes_only():
     assert tie["chosen"] == "model.zip"  # a tie keeps the final model
     with pytest.raises(ValueError, match="start with 'model.zip'"):
         select_on_validation({"best_model.zip": _Still()}, spec)
+
+
+def test_the_shaping_discount_is_an_option_of_its_own():
+    from cso_tutorial.navigation.study import env_options, make_env
+
+    base = {"env": "complex", "config": "ppo_default", "shaping_weight": 1.0}
+    spec = RunSpec(**base, shaping_gamma=1.0)
+    assert "_pbs1-g1_" in spec.name and "_pbs1_" in RunSpec(**base).name
+    assert env_options(spec)["shaping_gamma"] == 1.0
+    assert env_options(RunSpec(**base))["shaping_gamma"] == RunSpec(**base).gamma
+    env = make_env(spec)
+    assert env.unwrapped.shaping.gamma == 1.0
+    env.close()
+    for bad in (0.0, 1.5, True):
+        with pytest.raises(ValueError, match="shaping_gamma"):
+            RunSpec(**base, shaping_gamma=bad)
+    with pytest.raises(ValueError, match="shaping_gamma needs shaping_weight"):
+        RunSpec(env="complex", config="ppo_default", shaping_gamma=1.0)

@@ -57,6 +57,7 @@ OPTION_FLAGS = (
     ("episodes_per_layout", "--episodes-per-layout"),
     ("shaping_weight", "--shaping-weight"),
     ("shaping_anneal_steps", "--shaping-anneal-steps"),
+    ("shaping_gamma", "--shaping-gamma"),
     ("prev_action", "--prev-action"),
     ("goal_bearing", "--goal-bearing"),
     ("frame_stack", "--frame-stack"),
@@ -105,6 +106,7 @@ def study_specs(args: argparse.Namespace) -> list[RunSpec]:
                         episodes_per_layout=args.episodes_per_layout if complex_only else 1,
                         shaping_weight=args.shaping_weight,
                         shaping_anneal_steps=args.shaping_anneal_steps,
+                        shaping_gamma=args.shaping_gamma,
                         prev_action=args.prev_action,
                         goal_bearing=args.goal_bearing,
                         frame_stack=args.frame_stack,
@@ -363,6 +365,12 @@ def _add_option_arguments(p: argparse.ArgumentParser) -> None:
         type=int,
         default=None,
         help="run steps over which the shaping weight falls linearly to 0 (default: constant)",
+    )
+    p.add_argument(
+        "--shaping-gamma",
+        type=float,
+        help="discount of the shaping term (default: the agent's, potential-based for the "
+        "discounted task; 1: pure progress, no bonus for staying far from the goal)",
     )
     p.add_argument(
         "--prev-action", action="store_true", help="append the previous action to the observation"

@@ -207,6 +207,9 @@ class RunSpec:
             ``"procedural"`` (complex env: train / validation / test splits, see the module).
         episodes_per_layout: Procedural layouts: unseeded training episodes per drawn layout.
         shaping_weight: Weight of the potential-based shaping term (0: off); sparse reward only.
+        shaping_gamma: None (the agent's discount: potential-based for the discounted task) or a
+            number in (0, 1]; 1 pays the pure progress ``Phi(s') - Phi(s)``, whose episode sum
+            telescopes to ``Phi(s_T) - Phi(s_0)`` with no per-step bonus for staying far away.
         shaping_anneal_steps: None, or run steps (all envs together) over which the weight falls
             linearly to 0.
         prev_action: Append the previous action to the observation.
@@ -241,6 +244,7 @@ class RunSpec:
     episodes_per_layout: int = 1
     shaping_weight: float = 0.0
     shaping_anneal_steps: int | None = None
+    shaping_gamma: float | None = None
     prev_action: bool = False
     goal_bearing: str = "angle"
     frame_stack: int = 1
@@ -300,6 +304,12 @@ class RunSpec:
             raise ValueError(f"shaping_anneal_steps must be None or an int >= 1, got {n!r}")
         if n is not None and w == 0:
             raise ValueError("shaping_anneal_steps needs shaping_weight > 0")
+        g = self.shaping_gamma
+        if g is not None:
+            if isinstance(g, bool) or not isinstance(g, int | float) or not 0 < g <= 1:
+                raise ValueError(f"shaping_gamma must be None or a number in (0, 1], got {g!r}")
+            if w == 0:
+                raise ValueError("shaping_gamma needs shaping_weight > 0")
 
     def _check_observation(self) -> None:
         if not isinstance(self.prev_action, bool):
@@ -332,8 +342,12 @@ class RunSpec:
             epl = self.episodes_per_layout
             parts.append("procedural" + (f"-epl{epl}" if epl > 1 else ""))
         if self.shaping_weight > 0:
-            n = self.shaping_anneal_steps
-            parts.append(f"pbs{self.shaping_weight:g}" + (f"-anneal{n}" if n else ""))
+            n, g = self.shaping_anneal_steps, self.shaping_gamma
+            parts.append(
+                f"pbs{self.shaping_weight:g}"
+                + (f"-anneal{n}" if n else "")
+                + (f"-g{g:g}" if g is not None else "")
+            )
         if self.prev_action:
             parts.append("prevact")
         if self.goal_bearing != "angle":
@@ -401,7 +415,7 @@ def env_options(spec: RunSpec, purpose: str = "train") -> dict[str, Any]:
             kwargs["episodes_per_layout"] = spec.episodes_per_layout
     if purpose == "train" and spec.shaping_weight > 0:
         kwargs["shaping_weight"] = float(spec.shaping_weight)
-        kwargs["shaping_gamma"] = spec.gamma
+        kwargs["shaping_gamma"] = spec.gamma if spec.shaping_gamma is None else spec.shaping_gamma
         if spec.shaping_anneal_steps is not None:
             kwargs["shaping_anneal_steps"] = math.ceil(spec.shaping_anneal_steps / spec.n_envs)
     return kwargs
@@ -1011,5 +1025,6 @@ def spec_options(spec: RunSpec) -> dict[str, Any]:
     ``config``), for a model card."""
     default = asdict(RunSpec(env=spec.env, config=spec.config))
     keys = ("layouts", "episodes_per_layout", "shaping_weight", "shaping_anneal_steps")
+    keys += ("shaping_gamma",)
     keys += ("prev_action", "goal_bearing", "frame_stack", "normalize", "bc_episodes", "bc_epochs")
     return {k: v for k, v in asdict(spec).items() if k in keys and v != default[k]}
