@@ -164,10 +164,14 @@ def cso_seeds_block(root: Path) -> str:
     return "\n".join(lines) + "\n"
 
 
+def file_block(path: Path) -> str:
+    """A markdown file written by a committed command, as a block; "(not run yet)" without it."""
+    return path.read_text().strip() + "\n" if path.is_file() else "(not run yet)\n"
+
+
 def ablation_block(folder: Path) -> str:
     """The ablation table (``table.md``, written by ``cso-ablation`` from its runs)."""
-    path = folder / "table.md"
-    return path.read_text().strip() + "\n" if path.is_file() else "(not run yet)\n"
+    return file_block(folder / "table.md")
 
 
 def comparators_block(root: Path) -> str:
@@ -205,8 +209,7 @@ def comparators_block(root: Path) -> str:
 def planning_replay_block(folder: Path) -> str:
     """The planning-time table on identical decision states (``planning_replay/table.md``,
     written by ``benchmarks/bench_planning_table.py``)."""
-    path = folder / "table.md"
-    return path.read_text().strip() + "\n" if path.is_file() else "(not run yet)\n"
+    return file_block(folder / "table.md")
 
 
 def full_budget_block(folder: Path) -> str:
@@ -244,8 +247,7 @@ def navigation_block(folder: Path) -> str:
 def navigation_protocol_block(folder: Path) -> str:
     """The protocol table of the procedural-layout study (``protocol.md``, written by ``study
     --report-only`` from its run folders and the gap follower's test episodes)."""
-    path = folder / "protocol.md"
-    return path.read_text().strip() + "\n" if path.is_file() else "(not run yet)\n"
+    return file_block(folder / "protocol.md")
 
 
 def generated_blocks() -> dict[str, str]:

@@ -13,7 +13,6 @@ contents: a zip with a pickled entry it cannot rebuild is refused with a one-lin
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import sys
 import time
@@ -199,11 +198,10 @@ def ship_model(args: argparse.Namespace) -> int:
 def baseline(args: argparse.Namespace) -> int:
     import gymnasium as gym
 
-    from ..files import atomic_open
     from ..navigation import ENV_IDS
     from ..navigation.baseline import GapFollower
-    from ..navigation.evaluate import evaluate, results_table, summarise
-    from ..navigation.study import EVAL_SEED0
+    from ..navigation.evaluate import evaluate, summarise
+    from ..navigation.study import EVAL_SEED0, write_episodes
 
     if args.episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
@@ -227,11 +225,7 @@ def baseline(args: argparse.Namespace) -> int:
             out[key] = summarise(results)
             if key == f"{kind}_test_split":  # the protocol pairs the study's runs with these
                 episodes = path.with_name(path.stem + "_test_episodes.csv")
-                with atomic_open(episodes, "w", newline="") as fh:
-                    rows = results_table(results)
-                    writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
-                    writer.writeheader()
-                    writer.writerows(rows)
+                write_episodes(episodes, results)
                 out["test_split_episodes"] = episodes.name
             s = out[key]
             print(

@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from ..navigation.envs import GOAL_RADIUS
+from .report import read_csv
 from .stats import bootstrap_interval, verdict
 
 #: Columns of :func:`protocol_rows` (``protocol.csv``).
@@ -65,11 +66,6 @@ _SEED = re.compile(r"_s(\d+)$")
 def configuration_of(run: str) -> str:
     """A run name without its ``_s<seed>`` suffix."""
     return _SEED.sub("", run)
-
-
-def read_rows(path: Path) -> list[dict]:
-    with Path(path).open(newline="") as f:
-        return list(csv.DictReader(f))
 
 
 def _truth(v) -> bool:
@@ -110,7 +106,7 @@ def run_record(run_dir: Path) -> dict:
         unseen = rep[f"{prefix}eval_heldout_layouts"]
         unseen_st = rep.get(f"{prefix}eval_heldout_layouts_stochastic", {})
     episodes_file = run_dir / ("best_eval_episodes.csv" if prefix else "eval_episodes.csv")
-    episodes = read_rows(episodes_file) if procedural and episodes_file.is_file() else None
+    episodes = read_csv(episodes_file) if procedural and episodes_file.is_file() else None
     return {
         "run": run_dir.name,
         "spec": spec,
@@ -247,7 +243,7 @@ def write_protocol(folder: str | Path, baseline_csv: str | Path | None = None) -
     from ..files import atomic_open, atomic_write_text
 
     folder = Path(folder)
-    base = read_rows(Path(baseline_csv)) if baseline_csv and Path(baseline_csv).is_file() else None
+    base = read_csv(Path(baseline_csv)) if baseline_csv and Path(baseline_csv).is_file() else None
     rows = protocol_rows(folder, base)
     with atomic_open(folder / "protocol.csv", newline="") as f:
         w = csv.DictWriter(f, fieldnames=PROTOCOL_COLUMNS)

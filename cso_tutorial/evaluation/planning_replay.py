@@ -371,13 +371,23 @@ def ordering_agreement(paper: dict[str, float], ours: dict[str, float]) -> list[
 def paper_pairs(times: ReplayTimes) -> list[PairOrder]:
     """:func:`ordering_agreement` of ``times``' rows that stand for a paper row (mean select
     ms, rounded to 3 decimals as :func:`times_rows` writes them, against the paper's
-    seconds)."""
-    order = list(PAPER_ROW)
-    rows = sorted((r for r in times.rows if r.name in PAPER_ROW), key=lambda r: order.index(r.name))
-    # rounded as times.csv stores them, so the pairs recomputed from that file are these
-    ours = {r.name: round(r.mean_ms, 3) for r in rows if not r.skipped}
-    paper = {name: PAPER_TABLE1[PAPER_ROW[name]] for name in ours}
-    return ordering_agreement(paper, ours)
+    seconds): :func:`pairs_from_rows` of :func:`times_rows`, so the pairs recomputed from a
+    shipped ``times.csv`` are these."""
+    return pairs_from_rows(times_rows(times))
+
+
+def _state_mean_ms(times: ReplayTimes) -> float:
+    """The shared state part's mean over the recorded decisions (NaN without any)."""
+    return float(np.nanmean(times.state_ms)) if len(times.state_ms) else float("nan")
+
+
+def _in_paper_order(times: ReplayTimes) -> list[PolicyTimes]:
+    """The rows in the order of the paper's Table 1, then ours (stable within a paper row)."""
+    order = list(PAPER_TABLE1)
+    return sorted(
+        times.rows,
+        key=lambda r: order.index(PAPER_ROW[r.name]) if r.name in PAPER_ROW else len(order),
+    )
 
 
 #: Columns of :func:`times_rows` (the shipped ``times.csv``).
@@ -397,14 +407,9 @@ TIMES_COLUMNS = (
 def times_rows(times: ReplayTimes) -> list[dict]:
     """One dict per policy (:data:`TIMES_COLUMNS`; ms rounded to 3 decimals, NaN as ""), in
     the order of the paper's rows, then ours: the CSV form of :func:`planning_table`."""
-    state = float(np.nanmean(times.state_ms)) if len(times.state_ms) else float("nan")
-    order = list(PAPER_TABLE1)
-    rows = sorted(
-        times.rows,
-        key=lambda r: order.index(PAPER_ROW[r.name]) if r.name in PAPER_ROW else len(order),
-    )
+    state = _state_mean_ms(times)
     out = []
-    for r in rows:
+    for r in _in_paper_order(times):
         paper_row = PAPER_ROW.get(r.name, "")
         total = r.mean_ms + state if not r.skipped else float("nan")
         out.append(
@@ -442,7 +447,7 @@ def _fmt(x: float, digits: int = 2) -> str:
 
 def planning_table(times: ReplayTimes, sensor: str = "depth", scenes: str = "") -> str:
     """The markdown table: the paper's figure beside ours, then the ordering agreement."""
-    state = float(np.nanmean(times.state_ms)) if len(times.state_ms) else float("nan")
+    state = _state_mean_ms(times)
     n = max((r.n_states for r in times.rows), default=0)
     lines = [
         f"Planning time per decision on {n} identical decision states"
@@ -453,12 +458,7 @@ def planning_table(times: ReplayTimes, sensor: str = "depth", scenes: str = "") 
         "| + shared state (ms) | states | note |",
         "| --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | --- |",
     ]
-    order = list(PAPER_TABLE1)
-    rows = sorted(
-        times.rows,
-        key=lambda r: order.index(PAPER_ROW[r.name]) if r.name in PAPER_ROW else len(order),
-    )
-    for r in rows:
+    for r in _in_paper_order(times):
         paper_row = PAPER_ROW.get(r.name, "(ours only)")
         paper_s = f"{PAPER_TABLE1[paper_row]:.3f}" if paper_row in PAPER_TABLE1 else ""
         total = r.mean_ms + state if not r.skipped else float("nan")

@@ -534,7 +534,8 @@ def run_tasks(tasks: Sequence[Task], out: Path, workers: int = 1, progress: bool
     goals = {t.coverage_goal for t in tasks}
     if len(goals) > 1:
         raise ValueError("run_tasks: the tasks mix coverage goals; one folder holds one goal")
-    held = {key_goal(k) for k in done_keys(out)}
+    done = done_keys(out)
+    held = {key_goal(k) for k in done}
     if tasks and held - goals:
         raise ValueError(
             f"{out / 'episodes.csv'} holds episodes with coverage goal "
@@ -545,7 +546,6 @@ def run_tasks(tasks: Sequence[Task], out: Path, workers: int = 1, progress: bool
     out.mkdir(parents=True, exist_ok=True)
     (out / "trajectories").mkdir(exist_ok=True)
     (out / "decisions").mkdir(exist_ok=True)
-    done = done_keys(out)
     _drop_unfinished_curves(out, done)
     todo = [t for t in tasks if t.key not in done]
     if not todo:

@@ -810,8 +810,8 @@ def select_on_validation(
     return {"chosen": chosen, "episodes": episodes, "validation_success": rates}
 
 
-def _write_episodes(path: Path, results: list) -> None:
-    """Per-episode results as a CSV table."""
+def write_episodes(path: Path, results: list) -> None:
+    """Per-episode results as a CSV table (:func:`~.evaluate.results_table`), atomically."""
     with atomic_open(path, "w", newline="") as fh:
         rows = results_table(results)
         writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
@@ -866,11 +866,11 @@ def train_run(
         report["best"] = json.loads((run_dir / "best.json").read_text())
         best_policy = load_policy(best_path)
         _, best_results = _evaluate_all(best_policy, spec, report, "best_")
-        _write_episodes(run_dir / "best_eval_episodes.csv", best_results)
+        write_episodes(run_dir / "best_eval_episodes.csv", best_results)
         candidates["best_model.zip"] = best_policy
     report["selection"] = select_on_validation(candidates, spec)
     atomic_write_text(run_dir / "eval.json", json.dumps(report, indent=1))
-    _write_episodes(run_dir / "eval_episodes.csv", results)
+    write_episodes(run_dir / "eval_episodes.csv", results)
     env.close()
     log(
         f"{spec.name}: {report['timesteps']} steps, {wall:.0f} s, eval success "
