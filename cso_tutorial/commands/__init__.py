@@ -17,4 +17,5 @@ COMMAND_MODULES = [
     "cso_tutorial.commands.cso_ablation",  # cso-ablation
     "cso_tutorial.commands.ship_cso",  # ship-cso
     "cso_tutorial.commands.readme",  # readme
+    "cso_tutorial.commands.book",  # book
 ]

@@ -117,8 +117,9 @@ def behaviour_cloning(
     """Fit ``agent.actor`` to the teacher's actions (Adam on the masked cross-entropy).
 
     Returns:
-        ``{"bc_loss": last epoch's mean loss, "bc_accuracy": share of decisions where the actor's
-        arg-max is the teacher's choice, "bc_decisions": dataset size}``.
+        A dict of ``bc_loss`` (the last epoch's mean loss), ``bc_accuracy`` (the share of
+        decisions where the actor's arg-max is the teacher's choice) and ``bc_decisions`` (the
+        dataset size).
     """
     n = int(demos["actions"].shape[0])
     optimizer = torch.optim.Adam(agent.actor.parameters(), lr=learning_rate)

@@ -3,7 +3,7 @@
 The entropy of a cell with occupancy probability ``p`` is the binary entropy
 ``H(p) = -p log2 p - (1 - p) log2 (1 - p)`` bits: 1 bit for an unknown cell (p = 0.5), 0 for a
 certain one. The frontier-based entropy at a point ``f`` is the map's entropy within a radius
-``r_info`` of it, times the cell area:
+``r_info`` of it, times the cell area::
 
     I_f = sum_{c : |c - f| <= r_info} H(c) * res^2      [bit m^2]
 

@@ -52,7 +52,7 @@ def logit(p: float) -> float:
     return math.log(p / (1.0 - p))
 
 
-#: |log-odds| above which a cell counts as known (``logit(0.65)`` = 0.619).
+#: Absolute log-odds above which a cell counts as known (``logit(0.65)`` = 0.619).
 KNOWN_THRESHOLD = logit(P_OCCUPIED)
 #: Parameter offset (cell units) that moves a grid-line crossing into the cell it enters.
 _STEP_IN = 1e-7
@@ -161,7 +161,7 @@ class OccupancyGrid:
 
     @property
     def known(self) -> np.ndarray:
-        """Cells whose |log-odds| exceeds ``KNOWN_THRESHOLD`` (equals ``free | occupied``)."""
+        """Cells whose absolute log-odds exceeds ``KNOWN_THRESHOLD`` (``free | occupied``)."""
         return np.abs(self.log_odds) > KNOWN_THRESHOLD
 
     @property

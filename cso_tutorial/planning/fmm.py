@@ -1,7 +1,7 @@
 """Geodesic distance on an occupancy grid with the Fast Marching Method (scikit-fmm).
 
 The geodesic distance ``D(x)`` from a source ``s`` is the length of the shortest path from ``s``
-to ``x`` that stays on traversable cells; it solves the eikonal equation
+to ``x`` that stays on traversable cells; it solves the eikonal equation::
 
     |grad D(x)| = 1  on traversable cells,   D = 0 at the source,
 

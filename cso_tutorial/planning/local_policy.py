@@ -3,7 +3,7 @@
 As in Active Neural SLAM (Chaplot et al., 2020, ``fmm_planner.get_short_term_goal``), the robot
 does not track a whole path. At every local step it looks at the cells ``c`` in a small disc of
 radius ``stg_radius_m`` around itself and picks the **short-term target** that decreases the
-distance to the goal most per unit of travel,
+distance to the goal most per unit of travel::
 
     c* = argmax_c (D(robot) - D(c)) / |c - robot|,
 
