@@ -45,7 +45,7 @@ def test_prepare_notebook_widgets_exercises_and_source_box():
     # title, source box, imports, widget cell, exercise hint, exercise
     assert kinds == ["markdown", "markdown", "code", "code", "markdown", "code"]
     box = nb.cells[1].source
-    assert box.startswith(":::{seealso}")
+    assert box.startswith(":::{admonition} The library's source of this notebook\n:class: seealso")
     assert (
         "`cso_tutorial/mapping/frontiers.py`: `cso_tutorial.mapping.frontiers.frontier_mask`" in box
     )

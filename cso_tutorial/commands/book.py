@@ -254,7 +254,7 @@ def source_box(nb) -> str:
         names = ", ".join(f"`{n}`" for n in sorted(by_module[owner]))
         lines.append(f"- `{path}`" + (f": {names}" if names else ""))
     return (
-        ":::{seealso} The library's source of this notebook\n"
+        ":::{admonition} The library's source of this notebook\n:class: seealso\n"
         "Every concept this notebook imports, where the library defines it:\n\n"
         + "\n".join(lines)
         + "\n:::\n"
@@ -271,7 +271,7 @@ def exercise_hint(code: str, notebook: str) -> str:
         return ""
     named = ", ".join(f"`{imported[c]}.{c}`" if c in imported else f"`{c}`" for c in checks)
     return (
-        ":::{tip} Exercise: how to check it\n"
+        ":::{admonition} Exercise: how to check it\n:class: tip\n"
         "Replace each `raise NotImplementedError` in the cell below with your code, then run the "
         f"cell. The checkers ({named}) compare your function with the library's own: they print "
         "*not attempted yet* while a stub still raises (as on this page), explain the first "
