@@ -385,3 +385,27 @@ def test_the_training_plot_gives_the_validation_score_its_own_panel():
     del log["val_auc"]
     assert len(plot_training_log(log)) == 4
     plt.close("all")
+
+
+def test_channels_last_critic_matches_the_plain_layout():
+    """The critic runs its convolutions channels-last (faster on CPU); the values are those of the
+    same weights in the plain layout, to float rounding."""
+    import torch
+
+    from cso_tutorial.cso.critic import CnnCritic, CriticConfig
+
+    torch.manual_seed(0)
+    critic = CnnCritic(CriticConfig(widths=(8, 16, 16, 16, 4), hidden=(32, 16)))
+    maps = (torch.rand(3, 6, 120, 120) > 0.6).float()
+    plain = maps.contiguous()
+    h = plain
+    for layer in critic.conv:
+        if isinstance(layer, torch.nn.Conv2d):
+            h = torch.nn.functional.conv2d(
+                h, layer.weight.contiguous(), layer.bias, layer.stride, layer.padding
+            )
+        else:
+            h = layer(h)
+    expected = critic.head(h).squeeze(-1)
+    with torch.no_grad():
+        assert torch.allclose(critic(maps), expected, atol=1e-6, rtol=1e-5)

@@ -277,3 +277,18 @@ def test_exercise_checkers_accept_the_reference_and_reject_a_wrong_answer():
         ex.check_traversable(lambda free, occ, r, res: free & ~occ)
     with pytest.raises(AssertionError):
         ex.check_pure_pursuit(lambda pose, target, v: 0.0)
+
+
+def test_footprint_perimeter_points_are_cached_read_only_and_exact():
+    from cso_tutorial.planning.local_policy import _perimeter_points, footprint_perimeter_cells
+    from cso_tutorial.world import LIMO
+
+    a = _perimeter_points(0.2, 0.15, 0.025)
+    assert a is _perimeter_points(0.2, 0.15, 0.025)  # one array per footprint
+    assert not a.flags.writeable
+    # 17 points along each long side, 13 along each short side, corners included.
+    assert a.shape == (2 * 17 + 2 * 13, 2)
+    assert a[:, 0].min() == -0.2 and a[:, 0].max() == 0.2
+    assert a[:, 1].min() == -0.15 and a[:, 1].max() == 0.15
+    i, j = footprint_perimeter_cells(np.array([[1.0, 1.0, 0.0]]), 0.05, (0.0, 0.0), LIMO)
+    assert i.shape == j.shape and i.shape[0] == 1

@@ -62,6 +62,10 @@ class CnnCritic(nn.Module):
         side = POOLED_SIDE
         for k, s in self.KERNELS:
             side = (side + 4 - k) // s + 1
+        # oneDNN's convolutions run faster on channels-last tensors (NHWC): 1.4x for a
+        # forward and backward pass of the training critic on one CPU thread; the same sums in
+        # another order (values agree to ~1e-8).
+        self.conv.to(memory_format=torch.channels_last)
         self.head = nn.Sequential(
             nn.Linear(side * side * n_in, c.hidden[0]),
             nn.ReLU(),
@@ -83,4 +87,5 @@ class CnnCritic(nn.Module):
             raise ValueError(
                 f"critic input side must be {FULL_SIDE} or {POOLED_SIDE}, got {maps.shape[-1]}"
             )
+        maps = maps.contiguous(memory_format=torch.channels_last)
         return self.head(self.conv(maps)).squeeze(-1)

@@ -36,6 +36,7 @@ for a forward camera that must look before it can map.
 from __future__ import annotations
 
 import copy
+import functools
 import math
 from dataclasses import dataclass
 from enum import StrEnum
@@ -168,17 +169,10 @@ def arc_poses(
     return np.stack([xs, ys, ths], axis=1)
 
 
-def footprint_perimeter_cells(
-    poses: np.ndarray,
-    resolution: float,
-    origin: tuple[float, float],
-    robot: RobotSpec,
-    margin_m: float = 0.0,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Grid cells ``(i, j)``, each ``(P, M)`` int64 (not bounds-checked), of the footprint's
-    perimeter (inflated by ``margin_m``, sampled every half cell) at each of ``poses`` (P, 3)."""
-    hl, hw = 0.5 * robot.length + margin_m, 0.5 * robot.width + margin_m
-    step = 0.5 * resolution
+@functools.lru_cache(maxsize=32)
+def _perimeter_points(hl: float, hw: float, step: float) -> np.ndarray:
+    """``(M, 2)`` points of a ``2 hl`` x ``2 hw`` rectangle's perimeter, about every ``step``, in
+    the robot frame (read-only: one array per footprint, shared by every call)."""
     nl, nw = max(2, math.ceil(2 * hl / step) + 1), max(2, math.ceil(2 * hw / step) + 1)
     sl, sw = np.linspace(-hl, hl, nl), np.linspace(-hw, hw, nw)
     local = np.concatenate(
@@ -189,6 +183,21 @@ def footprint_perimeter_cells(
             np.stack([np.full(nw, -hl), sw], 1),
         ]
     )
+    local.setflags(write=False)
+    return local
+
+
+def footprint_perimeter_cells(
+    poses: np.ndarray,
+    resolution: float,
+    origin: tuple[float, float],
+    robot: RobotSpec,
+    margin_m: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Grid cells ``(i, j)``, each ``(P, M)`` int64 (not bounds-checked), of the footprint's
+    perimeter (inflated by ``margin_m``, sampled every half cell) at each of ``poses`` (P, 3)."""
+    hl, hw = 0.5 * robot.length + margin_m, 0.5 * robot.width + margin_m
+    local = _perimeter_points(hl, hw, 0.5 * resolution)
     poses = np.asarray(poses, dtype=float).reshape(-1, 3)
     c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
     px = poses[:, 0:1] + c * local[None, :, 0] - s * local[None, :, 1]
