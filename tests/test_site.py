@@ -146,12 +146,13 @@ def test_every_page_loads_cleanly(site, server, browser):
     found = pages(site)
     assert len(found) > 10, f"only {len(found)} pages in {site}"
     ids: dict[Path, set[str]] = {}
+    links: dict[Path, list[str]] = {}
     problems = []
     notebook_pages = 0
     for page in found:
         rel = page.relative_to(site).as_posix()
         facts = visit(browser, server + rel)
-        ids[page] = set(facts["ids"])
+        ids[page], links[page] = set(facts["ids"]), facts["links"]
         if rel.startswith("notebooks/"):
             notebook_pages += 1
             if not facts["images"]:
@@ -169,16 +170,11 @@ def test_every_page_loads_cleanly(site, server, browser):
         problems += [f"{rel}: JavaScript error: {e}" for e in facts["errors"]]
         problems += [f"{rel}: fetches from another host: {u}" for u in facts["foreign"]]
         problems += [f"{rel}: request failed: {u}" for u in facts["failed"]]
-        page_links = facts["links"]
-
-        def ids_of(path: Path) -> set[str]:
-            if path not in ids:
-                ids[path] = set(visit(browser, server + path.relative_to(site).as_posix())["ids"])
-            return ids[path]
-
-        problems += [
-            f"{rel}: broken link {h}" for h in broken_links(site, page, page_links, ids_of)
-        ]
+    # Links last: every page's anchors are known by then (a link into _static has none to check).
+    for page, hrefs in links.items():
+        rel = page.relative_to(site).as_posix()
+        bad = broken_links(site, page, hrefs, lambda path: ids.get(path, set()))
+        problems += [f"{rel}: broken link {h}" for h in bad]
     assert notebook_pages >= 1, "the site has no notebook pages"
     assert not problems, f"{len(problems)} problems:\n" + "\n".join(problems[:400])
 

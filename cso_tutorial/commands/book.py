@@ -135,9 +135,10 @@ def check_site_dir(path: str | Path) -> Path:
 # -- 1. execution ---------------------------------------------------------------------------
 
 
-def execution_key(notebook: Path) -> str:
-    """What an executed copy depends on: the notebook, the library's source, the shipped data."""
-    h = hashlib.sha256(notebook.read_bytes())
+def inputs_digest() -> str:
+    """What every executed copy depends on besides its notebook: the library's source (its
+    bytes) and the shipped data (names, sizes and modification times)."""
+    h = hashlib.sha256()
     package = repo_root() / "cso_tutorial"
     for path in sorted(package.rglob("*.py")):
         h.update(str(path.relative_to(package)).encode())
@@ -146,6 +147,11 @@ def execution_key(notebook: Path) -> str:
         stat = path.stat()
         h.update(f"{path.relative_to(data_dir())}:{stat.st_size}:{stat.st_mtime_ns}".encode())
     return h.hexdigest()
+
+
+def execution_key(notebook: Path, inputs: str) -> str:
+    """The key of an executed copy: the notebook's bytes and :func:`inputs_digest`."""
+    return hashlib.sha256(notebook.read_bytes() + inputs.encode()).hexdigest()
 
 
 def _execute_one(source: str, target: str, timeout: int) -> str:
@@ -176,10 +182,11 @@ def execute_all(
     """Execute each notebook into ``folder`` (or reuse its up-to-date copy); the copies' paths."""
     folder.mkdir(parents=True, exist_ok=True)
     todo, targets = [], []
+    inputs = inputs_digest()
     for source in sources:
         target = folder / source.name
         stamp = target.with_suffix(".key")
-        key = execution_key(source)
+        key = execution_key(source, inputs)
         targets.append(target)
         if force or not target.is_file() or not stamp.is_file() or stamp.read_text() != key:
             todo.append((source, target, stamp, key))
