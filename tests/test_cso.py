@@ -409,3 +409,119 @@ def test_channels_last_critic_matches_the_plain_layout():
     expected = critic.head(h).squeeze(-1)
     with torch.no_grad():
         assert torch.allclose(critic(maps), expected, atol=1e-6, rtol=1e-5)
+
+
+def test_factored_edge_path_is_the_plain_layers_on_the_edge_embeddings():
+    """GraphActor folds the edge encoder's last layer into each message-passing layer
+    (forward_factored) instead of forming the (B, N, N, D) edge embeddings; scores and gradients
+    are those of the plain layers on the embeddings, to float rounding."""
+    from cso_tutorial.cso.actor import EDGE_CLIP_M, EDGE_SCALE_M
+
+    torch.manual_seed(0)
+    rng = np.random.default_rng(3)
+    observations = [synthetic_observation(n, p, rng) for n, p in [(3, 2), (20, 11), (9, 30)]]
+    graph = graph_from_obs(_batch(observations))
+    actor = GraphActor()
+    for p in actor.parameters():  # no zero-initialised layer: every term counts
+        torch.nn.init.normal_(p, std=0.3)
+
+    def plain(graph):
+        g = graph.compact()
+        h = actor.node_encoder(g.nodes)
+        dist = g.edges.clamp(0.0, EDGE_CLIP_M) / EDGE_SCALE_M
+        e = actor.edge_encoder(dist.unsqueeze(-1))
+        for layer in actor.layers:
+            h = layer(h, e, g.node_mask)
+        scores = h.new_zeros(g.batch_size, g.num_actions)
+        scores[:, g.frontier_slot] = actor.score(h[:, g.frontier_col]).squeeze(-1)
+        return scores
+
+    weights = torch.randn(graph.batch_size, graph.num_actions)
+    grads = []
+    for forward in (plain, actor):
+        actor.zero_grad()
+        scores = forward(graph)
+        (scores * weights).sum().backward()
+        grads.append((scores.detach(), [p.grad.clone() for p in actor.parameters()]))
+    (s_plain, g_plain), (s_fact, g_fact) = grads
+    assert torch.allclose(s_fact, s_plain, atol=1e-5, rtol=1e-5)
+    for a, b in zip(g_fact, g_plain, strict=True):
+        assert torch.allclose(a, b, atol=1e-4, rtol=1e-4)
+
+
+def test_reference_logits_are_the_reference_policy_of_each_sample():
+    """The KL penalty's reference logits, computed once per update in size-sorted chunks, are
+    each sample's own reference distribution."""
+    from cso_tutorial.cso.ppo import _reference_logits
+
+    torch.manual_seed(0)
+    rng = np.random.default_rng(5)
+    sizes_np = [(2, 1), (30, 5), (7, 20), (1, 1), (50, 30)]
+    observations = [synthetic_observation(n, p, rng) for n, p in sizes_np]
+    obs = {k: torch.as_tensor(v) for k, v in _batch(observations).items()}
+    agent = CsoAgent(CsoAgentConfig(critic=SMALL_CRITIC))
+    sizes = obs["node_mask"].sum(-1)
+    with torch.no_grad():
+        chunked = _reference_logits(agent, obs, 2, sizes)
+        for k in range(len(observations)):
+            single = agent.distribution({key: v[k : k + 1] for key, v in obs.items()}).logits
+            valid = obs["action_mask"][k].bool()
+            assert torch.allclose(chunked[k][valid], single[0][valid], atol=1e-5)
+            assert (chunked[k][~valid] == single[0][~valid]).all()
+
+
+def test_deferred_critic_epochs_give_the_combined_update():
+    """With gradients clipped per network, the actor's side of a PPO update now and the critic's
+    epochs later (what train-cso runs beside the next episodes) give exactly the weights, the
+    optimiser state and the statistics of the combined update."""
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    rng = np.random.default_rng(7)
+    observations = [synthetic_observation(int(rng.integers(1, 30)), 4, rng) for _ in range(12)]
+    obs = {k: torch.as_tensor(v) for k, v in _batch(observations).items()}
+    obs["map"] = (torch.rand(12, 6, 120, 120) > 0.7).float()
+    agent = CsoAgent(CsoAgentConfig(critic=SMALL_CRITIC))
+    with torch.no_grad():
+        actions = agent.distribution(obs).sample(torch.Generator().manual_seed(1))
+        logprobs = agent.distribution(obs).log_prob(actions)
+        values = agent.get_value(obs)
+    rollout = {
+        "obs": {k: v[:, None] for k, v in obs.items()},
+        "actions": actions[:, None],
+        "logprobs": logprobs[:, None],
+        "rewards": torch.randn(12, 1),
+        "dones": torch.zeros(12, 1),
+        "values": values[:, None],
+    }
+    config = PPOConfig(update_epochs=3, num_minibatches=3, clip_grad_per_network=True)
+    runs = []
+    for defer in (False, True):
+        twin = CsoAgent(CsoAgentConfig(critic=SMALL_CRITIC))
+        twin.load_state_dict(agent.state_dict())
+        opt = make_optimizer(twin, config)
+        gen = torch.Generator().manual_seed(2)
+        out = ppo_update(
+            twin, opt, rollout, torch.zeros(1), config, generator=gen, defer_critic=defer
+        )
+        if defer:
+            stats, critic = out
+            opt.param_groups[0]["lr"] = 123.0  # the critic epochs use the update's own rates
+            stats.update(critic.run(twin, opt))
+            opt.param_groups[0]["lr"] = config.learning_rate
+        else:
+            stats = out
+        runs.append((twin.state_dict(), opt.state_dict(), stats))
+    (w0, o0, s0), (w1, o1, s1) = runs
+    assert s0 == s1 and list(w0) == list(w1)
+    assert all(torch.equal(w0[k], w1[k]) for k in w0)
+    for k, state in o0["state"].items():
+        assert all(torch.equal(state[n], o1["state"][k][n]) for n in state)
+    with pytest.raises(ValueError, match="clip_grad_per_network"):
+        ppo_update(
+            agent,
+            make_optimizer(agent, PPOConfig()),
+            rollout,
+            torch.zeros(1),
+            PPOConfig(),
+            defer_critic=True,
+        )

@@ -352,8 +352,9 @@ def test_rollouts_in_two_workers_give_the_run_of_one(tmp_path):
 
     def config(workers: int) -> TrainConfig:
         cfg = _tiny(
-            4,
+            8,
             episodes_per_update=2,
+            checkpoint_every=10,  # updates 2 and 3 run their critic beside the next episodes
             rollouts="model",
             reward="time",
             sensor="depth",
@@ -370,8 +371,8 @@ def test_rollouts_in_two_workers_give_the_run_of_one(tmp_path):
     two = train(config(2), tmp_path / "two", progress=False)
     _assert_same_run(one, two)
     rows = _rows(two / "train_log.csv")
-    assert [int(r["samples"]) > 0 for r in rows] == [True, True]
-    assert all(float(r["kl_ref"]) >= 0.0 for r in rows)
+    assert [int(r["samples"]) > 0 for r in rows] == [True] * 4
+    assert all(float(r["kl_ref"]) >= 0.0 and r["value_loss"] != "" for r in rows)
     ref, _ = load_agent(two / "reference")  # the penalty's reference: the starting weights
     assert ref.actor.prior_weights.tolist() == [2.0, 0.0]
 

@@ -292,3 +292,38 @@ def test_footprint_perimeter_points_are_cached_read_only_and_exact():
     assert a[:, 1].min() == -0.15 and a[:, 1].max() == 0.15
     i, j = footprint_perimeter_cells(np.array([[1.0, 1.0, 0.0]]), 0.05, (0.0, 0.0), LIMO)
     assert i.shape == j.shape and i.shape[0] == 1
+
+
+def test_replan_on_the_same_map_and_goal_keeps_the_field(monkeypatch):
+    """FMM is a function of the map and the goal: a replan on an equal traversable map towards
+    the same goal keeps the field (no FMM run); a changed map, a new goal or a field replaced
+    from outside computes it again, and it equals a fresh policy's."""
+    from cso_tutorial.planning import local_policy as lp_module
+
+    calls = []
+    real = lp_module.geodesic_distance
+
+    def counting(*args, **kwargs):
+        calls.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(lp_module, "geodesic_distance", counting)
+    trav = np.ones((40, 80), bool)
+    trav[10:30, 40] = False
+    lp = LocalPolicy(LIMO, 0.25, RES, (0.0, 0.0))
+    lp.set_goal((3.0, 1.0), trav)
+    field = lp.field
+    lp.replan(trav.copy())  # an equal map, another array
+    assert len(calls) == 1 and lp.field is field
+    changed = trav.copy()
+    changed[5, 5] = False
+    lp.replan(changed)
+    assert len(calls) == 2 and lp.field is not field
+    fresh = LocalPolicy(LIMO, 0.25, RES, (0.0, 0.0))
+    fresh.set_goal((3.0, 1.0), changed)
+    np.testing.assert_array_equal(lp.field, fresh.field)
+    lp.set_goal((2.0, 1.5), changed)  # a new goal
+    assert len(calls) == 4
+    lp.field = lp.field.copy()  # replaced from outside: not trusted
+    lp.replan(changed)
+    assert len(calls) == 5

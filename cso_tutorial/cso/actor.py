@@ -24,6 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from ..exploration.observation import NODE_FEATURES
@@ -106,6 +107,51 @@ class MessagePassingLayer(nn.Module):
         h = self.norm1(h + self.out(torch.cat([msg_v, msg_e], dim=-1)))
         return self.norm2(h + self.ffn(h))
 
+    def edge_logit_weights(self, proj: nn.Linear) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(H, D)`` weights and ``(H,)`` biases of the logit bias ``w_h . e_ij`` as a function
+        of the hidden edge features ``u`` when ``e = proj(u) = W u + c``: ``w_h W`` and
+        ``w_h . c + b_h``."""
+        return self.edge_bias.weight @ proj.weight, self.edge_bias.weight @ proj.bias + (
+            self.edge_bias.bias
+        )
+
+    def forward_factored(
+        self,
+        h: torch.Tensor,
+        u: torch.Tensor,
+        edge_logits: torch.Tensor,
+        proj: nn.Linear,
+        node_mask: torch.Tensor,
+    ) -> torch.Tensor:
+        """:meth:`forward` on the edge embeddings ``e = proj(u)`` without forming them.
+
+        Both places ``e`` enters are linear in it, so ``proj`` (the edge encoder's last layer,
+        ``e = W u + c``) folds into them: the logit bias ``w_h . e_ij`` is linear in ``u``
+        (:meth:`edge_logit_weights`; it does not depend on ``h``, so :class:`GraphActor`
+        computes every layer's in one product) and, since each row of attention weights sums
+        to 1, the edge message is ``mean_h sum_j a_ij e_ij = W (sum_j abar_ij u_ij) + c`` with
+        ``abar`` the heads' mean. The same function of the same weights (equal to rounding),
+        with no ``(B, N, N, D)`` matrix product.
+
+        Args:
+            h: ``(B, N, D)`` node embeddings.
+            u: ``(B, N, N, D)`` hidden edge features (the edge encoder before ``proj``).
+            edge_logits: ``(B, H, N, N)`` this layer's logit bias ``w_h . e_ij``.
+            proj: the ``Linear(D, D)`` that maps ``u`` to the edge embeddings.
+            node_mask: ``(B, N)`` bool, True for real nodes.
+        """
+        b, n, dim = h.shape
+        q, k, v = self.qkv(h).view(b, n, 3, self.heads, self.d).unbind(dim=2)  # (B, N, H, d)
+        logits = torch.einsum("bihd,bjhd->bhij", q, k) / self.d**0.5 + edge_logits
+        logits = logits.masked_fill(~node_mask[:, None, None, :], torch.finfo(h.dtype).min)
+        attn = torch.softmax(logits, dim=-1)
+        msg_v = torch.einsum("bhij,bjhd->bihd", attn, v).reshape(b, n, dim)
+        # A broadcast product and a sum: about twice as fast as the batched matrix product
+        # here, forward and backward (its gradient for u is an outer product).
+        msg_e = proj((attn.mean(dim=1)[..., None] * u).sum(dim=2))  # (B, N, D)
+        h = self.norm1(h + self.out(torch.cat([msg_v, msg_e], dim=-1)))
+        return self.norm2(h + self.ffn(h))
+
 
 class GraphActor(nn.Module):
     """Scores frontier nodes of a :class:`~.graph.GraphBatch`: ``(B, F)`` logits."""
@@ -129,9 +175,18 @@ class GraphActor(nn.Module):
         g = graph.compact()
         h = self.node_encoder(g.nodes)
         dist = g.edges.clamp(0.0, EDGE_CLIP_M) / EDGE_SCALE_M
-        e = self.edge_encoder(dist.unsqueeze(-1))
-        for layer in self.layers:
-            h = layer(h, e, g.node_mask)
+        # The edge encoder's last layer is folded into each layer (forward_factored): the
+        # (B, N, N, D) edge embeddings are never formed.
+        proj = self.edge_encoder[2]
+        u = self.edge_encoder[1](self.edge_encoder[0](dist.unsqueeze(-1)))  # (B, N, N, D)
+        weights = [layer.edge_logit_weights(proj) for layer in self.layers]
+        edge_logits = F.linear(
+            u, torch.cat([w for w, _ in weights]), torch.cat([b for _, b in weights])
+        ).permute(0, 3, 1, 2)  # (B, L * H, N, N): every layer's logit bias in one product
+        heads = self.config.heads
+        for k, layer in enumerate(self.layers):
+            bias = edge_logits[:, k * heads : (k + 1) * heads]
+            h = layer.forward_factored(h, u, bias, proj, g.node_mask)
         frontier_scores = self.score(h[:, g.frontier_col]).squeeze(-1)  # (B, K)
         scores = h.new_zeros(g.batch_size, g.num_actions)
         scores[:, g.frontier_slot] = frontier_scores

@@ -273,7 +273,8 @@ def ppo_update(
     clip_coef: float | None = None,
     generator: torch.Generator | None = None,
     reference: nn.Module | None = None,
-) -> dict[str, float]:
+    defer_critic: bool = False,
+) -> dict[str, float] | tuple[dict[str, float], CriticUpdate]:
     """One PPO update on a stacked rollout (see :meth:`RolloutBuffer.stacked`).
 
     Args:
@@ -289,11 +290,17 @@ def ppo_update(
         reference: a frozen agent with ``distribution(obs)``; with ``config.kl_ref_coef > 0``
             the loss adds ``kl_ref_coef * KL(pi || pi_ref)`` on each minibatch (its mean is
             reported as ``kl_ref``).
+        defer_critic: run only the actor's side now and return the critic's as a
+            :class:`CriticUpdate` to run later (``config.clip_grad_per_network`` only: then the
+            two sides share nothing, see :class:`CriticUpdate`).
 
     Returns:
         Losses and diagnostics of the last epoch: ``policy_loss, value_loss, entropy, approx_kl,
-        clipfrac, explained_variance, epochs``.
+        clipfrac, explained_variance, epochs``; with ``defer_critic`` the same without
+        ``value_loss`` (its :meth:`CriticUpdate.run` returns it) and the :class:`CriticUpdate`.
     """
+    if defer_critic and not config.clip_grad_per_network:
+        raise ValueError("ppo_update(defer_critic=True) needs PPOConfig.clip_grad_per_network")
     clip_coef = config.clip_coef if clip_coef is None else clip_coef
     advantages, returns = compute_gae(
         rollout["rewards"],
@@ -316,6 +323,12 @@ def ppo_update(
     stats: dict[str, float] = {}
     epoch = 0
     sizes = rollout.get("sizes") if config.bucket_minibatches else None
+    with_ref = reference is not None and config.kl_ref_coef > 0
+    # The frozen reference's logits do not change during the update: computed once, in
+    # minibatch-sized chunks of similar graphs, instead of once per minibatch and epoch.
+    ref_logits = _reference_logits(reference, b_obs, minibatch_size, sizes) if with_ref else None
+    done_minibatches: list[torch.Tensor] = []  # in the order they were used (for the critic)
+    lrs = [group["lr"] for group in optimizer.param_groups]
     for epoch in range(1, config.update_epochs + 1):  # noqa: B007 (reported below)
         order = torch.randperm(batch_size, generator=generator)
         minibatches = [order[i : i + minibatch_size] for i in range(0, batch_size, minibatch_size)]
@@ -324,9 +337,16 @@ def ppo_update(
             chunks = [by_size[i : i + minibatch_size] for i in range(0, batch_size, minibatch_size)]
             minibatches = [chunks[int(k)] for k in torch.randperm(len(chunks), generator=generator)]
         for mb in minibatches:
-            _, new_logprob, entropy, new_value = agent.get_action_and_value(
-                _index_obs(b_obs, mb), b_actions[mb]
-            )
+            done_minibatches.append(mb)
+            mb_obs = _index_obs(b_obs, mb)
+            if with_ref or defer_critic:  # one actor pass: surrogate, entropy and penalty
+                pi = agent.distribution(mb_obs)
+                new_logprob, entropy = pi.log_prob(b_actions[mb]), pi.entropy()
+                new_value = None if defer_critic else agent.get_value(mb_obs)
+            else:
+                _, new_logprob, entropy, new_value = agent.get_action_and_value(
+                    mb_obs, b_actions[mb]
+                )
             log_ratio = new_logprob - b_logprobs[mb]
             ratio = log_ratio.exp()
             with torch.no_grad():
@@ -342,47 +362,33 @@ def ppo_update(
             pg_loss2 = -mb_adv * torch.clamp(ratio, 1 - clip_coef, 1 + clip_coef)
             pg_loss = torch.max(pg_loss1, pg_loss2).mean()
 
-            # Value loss, optionally clipped around the rollout's values.
-            if config.clip_vloss:
-                v_clipped = b_values[mb] + torch.clamp(
-                    new_value - b_values[mb], -clip_coef, clip_coef
-                )
-                v_loss = (
-                    0.5
-                    * torch.max(
-                        (new_value - b_returns[mb]) ** 2, (v_clipped - b_returns[mb]) ** 2
-                    ).mean()
-                )
-            else:
-                v_loss = 0.5 * ((new_value - b_returns[mb]) ** 2).mean()
-
             entropy_loss = entropy.mean()
-            loss = pg_loss - config.ent_coef * entropy_loss + config.vf_coef * v_loss
+            loss = pg_loss - config.ent_coef * entropy_loss
+            if not defer_critic:
+                v_loss = _value_loss(new_value, b_values[mb], b_returns[mb], config, clip_coef)
+                loss = loss + config.vf_coef * v_loss
             kl_ref = None
-            if reference is not None and config.kl_ref_coef > 0:
-                mb_obs = _index_obs(b_obs, mb)
-                pi = agent.distribution(mb_obs)
-                with torch.no_grad():
-                    ref = reference.distribution(mb_obs)
-                valid = pi.mask
-                kl_ref = (pi.probs * (pi.logits - ref.logits).masked_fill(~valid, 0.0)).sum(-1)
-                kl_ref = kl_ref.mean()
+            if with_ref:
+                gap = (pi.logits - ref_logits[mb]).masked_fill(~pi.mask, 0.0)
+                kl_ref = (pi.probs * gap).sum(-1).mean()
                 loss = loss + config.kl_ref_coef * kl_ref
 
             optimizer.zero_grad()
             loss.backward()
             if config.clip_grad_per_network:  # a value-loss spike cannot shrink the policy step
                 nn.utils.clip_grad_norm_(agent.actor.parameters(), config.max_grad_norm)
-                nn.utils.clip_grad_norm_(agent.critic.parameters(), config.max_grad_norm)
+                if not defer_critic:
+                    nn.utils.clip_grad_norm_(agent.critic.parameters(), config.max_grad_norm)
             else:
                 nn.utils.clip_grad_norm_(agent.parameters(), config.max_grad_norm)
             optimizer.step()
             stats = {
                 "policy_loss": pg_loss.item(),
-                "value_loss": v_loss.item(),
                 "entropy": entropy_loss.item(),
                 "approx_kl": approx_kl.item(),
             }
+            if not defer_critic:
+                stats["value_loss"] = v_loss.item()
             if kl_ref is not None:
                 stats["kl_ref"] = kl_ref.item()
         if config.target_kl is not None and stats["approx_kl"] > config.target_kl:
@@ -391,7 +397,88 @@ def ppo_update(
     stats["clipfrac"] = float(np.mean(clipfracs))
     stats["explained_variance"] = explained_variance(b_values, b_returns)
     stats["epochs"] = float(epoch)
+    if defer_critic:
+        return stats, CriticUpdate(
+            b_obs, b_values, b_returns, done_minibatches, clip_coef, config, lrs
+        )
     return stats
+
+
+def _value_loss(
+    new_value: torch.Tensor,
+    old_value: torch.Tensor,
+    returns: torch.Tensor,
+    config: PPOConfig,
+    clip_coef: float,
+) -> torch.Tensor:
+    """The value loss of a minibatch, optionally clipped around the rollout's values."""
+    if config.clip_vloss:
+        v_clipped = old_value + torch.clamp(new_value - old_value, -clip_coef, clip_coef)
+        return 0.5 * torch.max((new_value - returns) ** 2, (v_clipped - returns) ** 2).mean()
+    return 0.5 * ((new_value - returns) ** 2).mean()
+
+
+@dataclass
+class CriticUpdate:
+    """The critic's side of a PPO update, to run after (or beside) the actor's.
+
+    With gradients clipped per network the two sides of :func:`ppo_update` share nothing: the
+    critic's gradients come from the value loss alone, the actor's from the surrogate, the
+    entropy and the penalty, Adam keeps its moments per parameter, and the advantages were
+    computed before the update. So the critic's epochs can run later, on the same minibatches in
+    the same order at the learning rates of the update, and give the same weights (to rounding;
+    exactly on the same number of threads) as the combined update. ``train-cso`` runs them in a
+    rollout worker while the next episodes are collected (they only need the actor).
+    """
+
+    obs: Obs
+    old_values: torch.Tensor
+    returns: torch.Tensor
+    minibatches: list[torch.Tensor]
+    clip_coef: float
+    config: PPOConfig
+    lrs: list[float]
+    """the optimiser groups' learning rates during the update"""
+
+    def run(self, agent: nn.Module, optimizer: torch.optim.Optimizer) -> dict[str, float]:
+        """Step the critic on every minibatch (only its parameters get gradients);
+        ``{"value_loss"}`` of the last one."""
+        current = [group["lr"] for group in optimizer.param_groups]
+        for group, lr in zip(optimizer.param_groups, self.lrs, strict=True):
+            group["lr"] = lr
+        v_loss = torch.zeros(())
+        try:
+            for mb in self.minibatches:
+                new_value = agent.get_value(_index_obs(self.obs, mb))
+                v_loss = _value_loss(
+                    new_value, self.old_values[mb], self.returns[mb], self.config, self.clip_coef
+                )
+                optimizer.zero_grad()
+                (self.config.vf_coef * v_loss).backward()
+                nn.utils.clip_grad_norm_(agent.critic.parameters(), self.config.max_grad_norm)
+                optimizer.step()
+        finally:
+            for group, lr in zip(optimizer.param_groups, current, strict=True):
+                group["lr"] = lr
+        return {"value_loss": v_loss.item()}
+
+
+def _reference_logits(
+    reference: nn.Module, b_obs: Obs, chunk: int, sizes: torch.Tensor | None
+) -> torch.Tensor:
+    """The reference's normalised logits of every sample ``(B, A)``, without gradients, in
+    chunks of ``chunk`` samples (grouped by ``sizes`` when given, so each pass pads little)."""
+    n = len(next(iter(b_obs.values()))) if isinstance(b_obs, Mapping) else len(b_obs)
+    order = torch.argsort(sizes.reshape(-1), stable=True) if sizes is not None else torch.arange(n)
+    parts = []
+    with torch.no_grad():
+        for i in range(0, n, chunk):
+            idx = order[i : i + chunk]
+            parts.append((idx, reference.distribution(_index_obs(b_obs, idx)).logits))
+    out = parts[0][1].new_empty((n, *parts[0][1].shape[1:]))
+    for idx, logits in parts:
+        out[idx] = logits
+    return out
 
 
 # ----------------------------------------------------------------------------------------------

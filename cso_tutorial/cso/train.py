@@ -18,7 +18,12 @@ step (one frontier decision) per transition:
    discounted by ``gamma_per_local_step ** k`` (a semi-MDP): area found sooner *in time* is worth
    more, which is what coverage curves measure. A constant per-decision discount would instead
    favour decisions that find much area each, however long they take.
-3. :func:`~.ppo.ppo_update` runs GAE and the clipped-surrogate epochs.
+3. :func:`~.ppo.ppo_update` runs GAE and the clipped-surrogate epochs. With ``workers > 1``
+   only the actor's side runs at once: the next episodes need nothing else, so the critic's
+   epochs (:class:`~.ppo.CriticUpdate`) run in one of the rollout workers beside them, and the
+   episodes are valued by the updated critic when both are done. The weights are those of
+   running the whole update first (to rounding; bit for bit at one update thread), and a
+   checkpoint or a validation always sees a whole update.
 4. Every ``val_every`` updates (and once before training) the deterministic policy explores the
    first validation scenes; the weights with the best mean coverage over the validation budget
    (area under the coverage curve, :func:`evaluate_policy`) so far are saved as the output
@@ -60,10 +65,18 @@ import torch
 
 from ..exploration.scenes import Scene, scenes
 from ..files import atomic_open, check_output_dir
+from ..world import SIZE_CATEGORIES
 from .agents import CsoAgent, CsoAgentConfig
 from .checkpoint import TRAIN_STATE_FILE, load_train_state, read_config, save_checkpoint
 from .critic import CriticConfig
-from .ppo import PPOConfig, RolloutBuffer, make_optimizer, ppo_update, set_progress
+from .ppo import (
+    CriticUpdate,
+    PPOConfig,
+    RolloutBuffer,
+    make_optimizer,
+    ppo_update,
+    set_progress,
+)
 
 #: Size categories of the curriculum's first phase.
 EARLY_CATEGORIES = ("small", "middle")
@@ -327,6 +340,7 @@ def run_training_episode(
     reward_scale: float,
     gamma_per_local_step: float | None = None,
     privileged: bool = True,
+    value: bool = True,
 ) -> dict:
     """Explore one scene with the sampling policy, appending transitions to ``buffer``.
 
@@ -338,14 +352,18 @@ def run_training_episode(
 
     Only the actor runs while the episode is driven; the critic values the episode's states in
     one batch at the end (the weights do not change within an episode, so the values are the
-    same, and one batched CNN pass costs about a quarter of the per-step passes).
+    same, and one batched CNN pass costs about a quarter of the per-step passes). With
+    ``value=False`` the critic does not run at all: the values are left at 0 and a truncated
+    episode's bootstrap is left to :func:`value_episode` (``train-cso`` values the episodes
+    after its critic's update, which runs while the episodes are collected).
 
     Returns:
         The episode row: ``return`` (unscaled env reward), ``steps`` (global), ``local_steps``,
-        ``coverage``.
+        ``coverage``; with ``value=False`` also ``bootstrap``: None, or for a truncated episode
+        its last reward, discount and final map.
     """
     obs, info = env.reset(seed=reset_seed, options={"plan": plan})
-    total, steps, first = 0.0, 0, len(buffer)
+    total, steps, first, bootstrap = 0.0, 0, len(buffer), None
     while np.asarray(obs["action_mask"]).any():
         tobs = _tensor_obs(obs)
         if not privileged:
@@ -370,8 +388,11 @@ def run_training_episode(
             last = _tensor_obs(obs)
             if not privileged:
                 last["map"][:, EXPLORABLE_CHANNEL] = 0.0
-            with torch.no_grad():
-                r += discount * float(agent.get_value(last)[0])
+            if value:
+                with torch.no_grad():
+                    r += discount * float(agent.get_value(last)[0])
+            else:
+                bootstrap = (r, discount, last["map"].to(torch.uint8))
         buffer.add(
             tobs,
             action,
@@ -383,17 +404,36 @@ def run_training_episode(
         )
         if ended:
             break
-    if len(buffer) > first:
-        with torch.no_grad():
-            maps = torch.cat([o["map"] for o in buffer.obs[first:]])
-            values = agent.get_value({"map": maps})
-        buffer.values[first:] = list(values[:, None])
-    return {
+    row = {
         "return": total,
         "steps": steps,
         "local_steps": info["steps"],
         "coverage": info["coverage"],
     }
+    if value:
+        value_episode(agent, buffer, first, None)
+    else:
+        row["bootstrap"] = bootstrap
+    return row
+
+
+def value_episode(
+    agent: CsoAgent, buffer: RolloutBuffer, first: int, bootstrap: tuple | None
+) -> None:
+    """Fill in the critic's values of the episode stored from ``buffer`` index ``first`` on (one
+    batched pass) and, for a truncated episode, add ``discount * V(final state)`` to its last
+    reward (``bootstrap``: ``(reward, discount, map)`` from :func:`run_training_episode`, or
+    None)."""
+    if len(buffer) <= first:
+        return
+    with torch.no_grad():
+        maps = torch.cat([o["map"] for o in buffer.obs[first:]])
+        values = agent.get_value({"map": maps})
+        buffer.values[first:] = list(values[:, None])
+        if bootstrap is not None:  # the reward as run_training_episode would have stored it
+            r, discount, last = bootstrap
+            r += discount * float(agent.get_value({"map": last})[0])
+            buffer.rewards[-1] = torch.tensor([r], dtype=torch.float32)
 
 
 def evaluate_policy(
@@ -1020,7 +1060,8 @@ def _rollout_env(config: TrainConfig):
 
 
 def _training_episode(config: TrainConfig, agent: CsoAgent, env, episode: int):
-    """Training episode ``episode`` into its own buffer: ``(buffer, episode row)``."""
+    """Training episode ``episode`` into its own buffer: ``(buffer, episode row)``; not valued
+    yet (:func:`value_episode`: the row's ``bootstrap``)."""
     scene = scene_for_episode(config, episode)
     plan = scene.floorplan()
     symmetry = 0
@@ -1039,51 +1080,117 @@ def _training_episode(config: TrainConfig, agent: CsoAgent, env, episode: int):
         config.reward_scale,
         config.gamma_per_local_step,
         privileged=config.critic_input == "privileged",
+        value=False,
     )
     row.update(episode=episode, scene=scene.name, category=scene.category, symmetry=symmetry)
     return buffer, row
 
 
-def _rollout_one(job: tuple) -> tuple[RolloutBuffer, dict]:
-    """One training episode in a worker: the agent rebuilt from its state, the worker's env."""
-    config, agent_state, episode = job
+# What a forked pool worker inherits besides its job: the run and the critic's pending epochs
+# (set just before the pool forks, cleared after; nothing of them is pickled).
+_FORKED: dict = {}
+
+
+def _pool_job(job: tuple):
+    """A rollout worker's job: ``("episode", config, actor state, k)``, training episode ``k``
+    (the agent rebuilt from its state, the worker's env); or ``("critic",)``, the pending
+    critic epochs on the inherited run (:func:`_run_critic`)."""
     torch.set_num_threads(1)
+    if job[0] == "critic":
+        return _run_critic(_FORKED["run"], _FORKED["critic"])
+    _, config, agent_state, episode = job
     agent = CsoAgent(config.agent)
     agent.load_state_dict(agent_state)
     return _training_episode(config, agent, _rollout_env(config), episode)
 
 
-def _collect_rollouts(run: _Run, env, update: int, bar) -> tuple[RolloutBuffer, list[dict]]:
-    """The transitions of update ``update``'s episodes, each logged to ``episodes.csv``; the
-    episodes run in ``config.workers`` processes (the same transitions for any number)."""
+def _run_critic(run: _Run, critic: CriticUpdate) -> tuple[dict, list[dict], dict]:
+    """Run ``critic``'s epochs on the run's agent and optimiser: ``(critic weights, the
+    optimiser's state of each critic parameter, {"value_loss"})``."""
+    stats = critic.run(run.agent, run.optimizer)
+    states = [run.optimizer.state[p] for p in run.agent.critic.parameters()]
+    return run.agent.critic.state_dict(), states, stats
+
+
+def _merge_critic(run: _Run, result: tuple[dict, list[dict], dict]) -> dict:
+    """Take a worker's :func:`_run_critic` result into the run; its statistics."""
+    weights, states, stats = result
+    run.agent.critic.load_state_dict(weights)
+    for p, state in zip(run.agent.critic.parameters(), states, strict=True):
+        run.optimizer.state[p] = state
+    return stats
+
+
+def _collect_rollouts(
+    run: _Run, env, update: int, bar, critic: CriticUpdate | None = None
+) -> tuple[RolloutBuffer, list[dict], dict | None]:
+    """The transitions of update ``update``'s episodes, valued, each logged to
+    ``episodes.csv``, and the statistics of ``critic`` (the last update's pending critic
+    epochs; None: none).
+
+    The episodes run in ``config.workers`` processes (the same transitions for any number, at
+    one update thread); ``critic`` runs in one of them beside the episodes (they only need the
+    actor), then the episodes are valued by the updated critic, as if it had run first.
+    """
     import multiprocessing as mp
 
     config = run.config
     first = (update - 1) * config.episodes_per_update
     episodes = range(first, min(first + config.episodes_per_update, config.episodes))
-    if config.workers > 1 and len(episodes) > 1:
+    critic_stats = None
+    if config.workers > 1 and len(episodes) + (critic is not None) > 1:
         state = {k: v.detach().clone() for k, v in run.agent.state_dict().items()}
-        jobs = [(config, state, e) for e in episodes]
-        with mp.get_context("fork").Pool(min(config.workers, len(jobs))) as pool:
-            results = pool.map(_rollout_one, jobs, chunksize=1)
+        # Longest first (by scene size): a worker that gets a small scene last idles less while
+        # the other finishes a large one. The results come back in episode order.
+        rank = {c: k for k, c in enumerate(SIZE_CATEGORIES)}  # smallest first
+        order = sorted(episodes, key=lambda e: -rank[scene_for_episode(config, e).category])
+        jobs = [("critic",)] if critic is not None else []
+        jobs += [("episode", config, state, e) for e in order]
+        _FORKED.update(run=run, critic=critic)
+        try:
+            with mp.get_context("fork").Pool(min(config.workers, len(jobs))) as pool:
+                out = pool.map(_pool_job, jobs, chunksize=1)
+        finally:
+            _FORKED.clear()
+        if critic is not None:
+            critic_stats = _merge_critic(run, out.pop(0))
+        done = dict(zip(order, out, strict=True))
+        results = [done[e] for e in episodes]
     else:
+        if critic is not None:
+            critic_stats = _run_critic_here(run, critic)
         results = [_training_episode(config, run.agent, env, e) for e in episodes]
     buffer = RolloutBuffer()
     rows = []
-    for part, row in results:
-        for name in ("obs", "actions", "logprobs", "rewards", "dones", "values", "discounts"):
-            getattr(buffer, name).extend(getattr(part, name))
-        row["update"] = update
-        _append_csv(run.out / EPISODES_LOG, EPISODE_COLUMNS, row)
-        rows.append(row)
-        bar.update(1)
-    return buffer, rows
+    torch.set_num_threads(config.update_threads)
+    try:
+        for part, row in results:
+            value_episode(run.agent, part, 0, row.pop("bootstrap"))
+            for name in ("obs", "actions", "logprobs", "rewards", "dones", "values", "discounts"):
+                getattr(buffer, name).extend(getattr(part, name))
+            row["update"] = update
+            _append_csv(run.out / EPISODES_LOG, EPISODE_COLUMNS, row)
+            rows.append(row)
+            bar.update(1)
+    finally:
+        torch.set_num_threads(1)
+    return buffer, rows, critic_stats
 
 
-def _update(run: _Run, buffer: RolloutBuffer) -> dict:
-    """One PPO update on ``buffer`` (none for a single transition); its statistics."""
+def _run_critic_here(run: _Run, critic: CriticUpdate) -> dict:
+    """Run ``critic``'s epochs in this process, on ``config.update_threads`` threads."""
+    torch.set_num_threads(run.config.update_threads)
+    try:
+        return critic.run(run.agent, run.optimizer)
+    finally:
+        torch.set_num_threads(1)
+
+
+def _update(run: _Run, buffer: RolloutBuffer) -> tuple[dict, CriticUpdate | None]:
+    """The actor's side of one PPO update on ``buffer`` and the critic's, still to run
+    (:class:`~.ppo.CriticUpdate`); none for a single transition."""
     if len(buffer) <= 1:
-        return {}
+        return {}, None
     torch.set_num_threads(run.config.update_threads)
     try:
         return _ppo_update(run, buffer)
@@ -1091,7 +1198,7 @@ def _update(run: _Run, buffer: RolloutBuffer) -> dict:
         torch.set_num_threads(1)
 
 
-def _ppo_update(run: _Run, buffer: RolloutBuffer) -> dict:
+def _ppo_update(run: _Run, buffer: RolloutBuffer) -> tuple[dict, CriticUpdate]:
     rollout = buffer.stacked()
     rollout["sizes"] = rollout["obs"]["node_mask"].sum(-1)  # for ppo.bucket_minibatches
     return ppo_update(
@@ -1102,6 +1209,7 @@ def _ppo_update(run: _Run, buffer: RolloutBuffer) -> dict:
         run.config.ppo,
         generator=run.gen,
         reference=run.reference,
+        defer_critic=True,
     )
 
 
@@ -1198,10 +1306,16 @@ def train(
         disable=not progress,
         file=sys.stderr,
     ) as bar:
+        pending = None  # (critic epochs, log row) of the last update, run beside the episodes
         for update in range(run.update + 1, n_updates + 1):
             set_progress(run.optimizer, config.ppo, 1.0 - (update - 1) / n_updates)
-            buffer, rows = _collect_rollouts(run, env, update, bar)
-            stats = _update(run, buffer)
+            buffer, rows, critic_stats = _collect_rollouts(
+                run, env, update, bar, pending[0] if pending else None
+            )
+            if pending:
+                _append_csv(out / TRAIN_LOG, UPDATE_COLUMNS, {**pending[1], **critic_stats})
+                pending = None
+            stats, critic = _update(run, buffer)
             log = {
                 "update": update,
                 "episodes": rows[-1]["episode"] + 1,
@@ -1212,21 +1326,29 @@ def train(
                 "val_auc": "",
                 "val_steps_to_95": "",
             }
-            if config.val_every and (update % config.val_every == 0 or update == n_updates):
+            validate = config.val_every and (update % config.val_every == 0 or update == n_updates)
+            save = update == 1 or update % config.checkpoint_every == 0 or update == n_updates
+            if critic is not None and (config.workers == 1 or validate or save):
+                log.update(_run_critic_here(run, critic))  # checkpoints hold a whole update
+                critic = None
+            if validate:
                 score = _validate_and_keep_best(run, val_list, update)
                 if config.val_metric == "steps_to_95":
                     log["val_steps_to_95"] = -score
                 else:
                     log["val_auc"] = score
             log["seconds"] = time.perf_counter() - t0
-            _append_csv(out / TRAIN_LOG, UPDATE_COLUMNS, log)
+            if critic is None:
+                _append_csv(out / TRAIN_LOG, UPDATE_COLUMNS, log)
+            else:  # written once its critic epochs have run, beside the next episodes
+                pending = (critic, log)
             bar.set_postfix(
                 ret=f"{log['mean_return']:.2f}",
                 cov=f"{log['mean_coverage']:.2f}",
                 kl=f"{stats.get('approx_kl', float('nan')):.3f}",
             )
             run.update, run.seconds = update, log["seconds"]
-            if update == 1 or update % config.checkpoint_every == 0 or update == n_updates:
+            if save:
                 _save_latest(run)
     if not config.val_every:
         save_checkpoint(out, run.agent, {**run.extra(), "update": n_updates})

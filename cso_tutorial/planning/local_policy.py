@@ -256,6 +256,9 @@ class LocalPolicy:
         self.config = config or LocalPolicyConfig()
         self.goal_xy: tuple[float, float] | None = None
         self.field: np.ndarray | None = None
+        # What the current field was computed from: (source, traversable copy, field). A replan
+        # on the same map towards the same goal keeps the field (FMM is a function of both).
+        self._field_from: tuple | None = None
         r = self.config.stg_radius_m / self.resolution
         R = int(math.ceil(r))
         di, dj = np.mgrid[-R : R + 1, -R : R + 1]
@@ -288,12 +291,36 @@ class LocalPolicy:
         if self.goal_xy is None:
             raise ValueError("LocalPolicy.replan needs a goal: call set_goal first")
         src = world_to_fractional_ij(*self.goal_xy, self.origin, self.resolution)
-        self.field = geodesic_distance(
-            traversable, src, self.resolution, max_cells=self.config.max_cells
-        )
+        trav = np.asarray(traversable, dtype=bool)
+        if not self._same_field(src, trav):
+            self.field = geodesic_distance(
+                trav, src, self.resolution, max_cells=self.config.max_cells
+            )
+            self._field_from = (
+                src,
+                self.resolution,
+                self.config.max_cells,
+                trav.copy(),
+                self.field,
+            )
         self._best_d = np.nan  # re-baselined by the next command (field values changed)
         if reset_stuck:
             self._no_progress = 0
+
+    def _same_field(self, src: tuple[float, float], trav: np.ndarray) -> bool:
+        """True when the current field was computed for source ``src`` on a traversable map equal
+        to ``trav`` (and nobody replaced it since): a replan would compute the same field."""
+        if self._field_from is None:
+            return False
+        old_src, res, max_cells, old_trav, field = self._field_from
+        return (
+            field is self.field
+            and old_src == src
+            and res == self.resolution
+            and max_cells == self.config.max_cells
+            and old_trav.shape == trav.shape
+            and np.array_equal(old_trav, trav)
+        )
 
     def distance_at(self, x: float, y: float) -> float:
         """Field value at a world point (the cell it lies in), metres; ``inf`` outside."""
