@@ -1126,7 +1126,7 @@ def _collect_rollouts(
 ) -> tuple[RolloutBuffer, list[dict], dict | None]:
     """The transitions of update ``update``'s episodes, valued, each logged to
     ``episodes.csv``, and the statistics of ``critic`` (the last update's pending critic
-    epochs; None: none).
+    epochs, only with ``workers > 1``; None: none).
 
     The episodes run in ``config.workers`` processes (the same transitions for any number, at
     one update thread); ``critic`` runs in one of them beside the episodes (they only need the
@@ -1156,9 +1156,7 @@ def _collect_rollouts(
             critic_stats = _merge_critic(run, out.pop(0))
         done = dict(zip(order, out, strict=True))
         results = [done[e] for e in episodes]
-    else:
-        if critic is not None:
-            critic_stats = _run_critic_here(run, critic)
+    else:  # one worker: train() ran the critic's epochs right after the actor's
         results = [_training_episode(config, run.agent, env, e) for e in episodes]
     buffer = RolloutBuffer()
     rows = []
