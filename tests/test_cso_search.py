@@ -104,3 +104,11 @@ def test_the_search_stage_runs_end_to_end_and_keeps_the_better_on_validation(tmp
     rerun = list(csv.DictReader(open(again / "search_log.csv")))
     assert rerun[0]["mean_a"] == rows[0]["mean_a"]
     assert float(rerun[0]["seconds"]) >= saved["seconds"]
+    # A generation saved before generations recorded their time says its time is left out.
+    legacy = tmp_path / "legacy"
+    legacy.mkdir()
+    shutil.copytree(out / "search", legacy / "search")
+    old = {k: v for k, v in saved.items() if k != "seconds"}
+    (legacy / "search" / "gen_1.json").write_text(json.dumps(old))
+    with pytest.warns(UserWarning, match="has no 'seconds'"):
+        train(config, legacy, resume=True, progress=False)

@@ -815,6 +815,12 @@ def _search_stage(run: _Run, progress: bool) -> list[dict]:
         path = folder / f"gen_{g}.json"
         if path.exists():
             saved = json.loads(path.read_text())
+            if "seconds" not in saved:
+                warnings.warn(
+                    f"{path} has no 'seconds' (written before a generation recorded its time): "
+                    "the run's wall time leaves this generation's out",
+                    stacklevel=2,
+                )
             t0 -= saved.get("seconds", 0.0)  # the generation's own time counts, not the reload's
             new_mean, new_std = np.asarray(saved["mean"]), np.asarray(saved["std"])
             scores = np.asarray(saved["scores"])
