@@ -12,8 +12,10 @@ import pytest
 
 from cso_tutorial.settings import data_dir
 
-MODELS = sorted(data_dir().glob("navigation_ppo_*procedural*.zip")) + sorted(
-    data_dir().glob("navigation_ppo_sparse*.zip")
+MODELS = (
+    sorted(data_dir().glob("navigation_ppo_*procedural*.zip"))
+    + sorted(data_dir().glob("navigation_ppo_sparse*.zip"))
+    + sorted(data_dir().glob("navigation_ppo_shaped*.zip"))
 )
 
 SCRIPT = """
