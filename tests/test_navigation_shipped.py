@@ -12,11 +12,13 @@ import pytest
 
 from cso_tutorial.settings import data_dir
 
-MODELS = (
-    sorted(data_dir().glob("navigation_ppo_*procedural*.zip"))
-    + sorted(data_dir().glob("navigation_ppo_sparse*.zip"))
-    + sorted(data_dir().glob("navigation_ppo_shaped*.zip"))
-)
+# Every shipped navigation model whose card says it trained on procedural layouts.
+MODELS = [
+    zip_path
+    for zip_path in sorted(data_dir().glob("navigation_*.zip"))
+    if json.loads(zip_path.with_suffix(".json").read_text()).get("options", {}).get("layouts")
+    == "procedural"
+]
 
 SCRIPT = """
 import json, sys
