@@ -13,13 +13,18 @@ that a long run amortises. SB3 finishes the rollout it has begun, so a run train
 ``n_envs * n_steps`` steps (32768 for 16 envs and PPO's 2048 steps per env): the rate uses the
 steps actually trained.
 
-Prints one row per (env workers, env count) and the speed-up over the first. ``--layouts
-procedural`` with ``--episodes-per-layout``, ``--shaping-weight`` and ``--curriculum success``
-measure the study's configuration of issue-level runs (a new layout every few episodes, the
-geodesic potential per episode, short early episodes). Run it on an otherwise idle machine:
+``--batched-env both`` also measures each setting with the physics and lidar of all envs of a
+process computed in one numpy pass (:class:`~cso_tutorial.navigation.vec.BatchedNavVecEnv`).
+
+Prints one row per (env workers, batched or not, env count) and the speed-up over the first.
+``--layouts procedural`` with ``--episodes-per-layout``, ``--shaping-weight`` and
+``--curriculum success`` measure the study's configuration of issue-level runs (a new layout
+every few episodes, the geodesic potential per episode, short early episodes). Run it on an
+otherwise idle machine:
 
     python benchmarks/bench_nav_train.py [--timesteps 20000] [--n-envs 1 8 16]
         [--env-workers 1 2] [--env complex] [--config ppo_default] [--n-steps N]
+        [--batched-env off|on|both]
         [--layouts procedural --episodes-per-layout 16 --shaping-weight 1 --curriculum success]
 """
 
@@ -33,7 +38,7 @@ import time
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from cso_tutorial.navigation.envs import ShortRangeNavEnv, hospital_layout  # noqa: E402
-from cso_tutorial.navigation.study import CONFIGS, ENVS, RunSpec, train_run  # noqa: E402
+from cso_tutorial.navigation.study import ALGO_CONFIGS, ENVS, RunSpec, train_run  # noqa: E402
 
 
 def rate(
@@ -67,7 +72,7 @@ def main() -> None:
     parser.add_argument("--env", choices=ENVS, default="complex")
     parser.add_argument(
         "--config",
-        choices=[c for c in CONFIGS if c.startswith("ppo")],
+        choices=[c for c in ALGO_CONFIGS if c.startswith("ppo")],
         default="ppo_default",
     )
     parser.add_argument(
@@ -78,7 +83,9 @@ def main() -> None:
     parser.add_argument("--episodes-per-layout", type=int, default=1)
     parser.add_argument("--shaping-weight", type=float, default=0.0)
     parser.add_argument("--curriculum", choices=("steps", "success"), default=None)
+    parser.add_argument("--batched-env", choices=("off", "on", "both"), default="off")
     args = parser.parse_args()
+    batched = {"off": [False], "on": [True], "both": [False, True]}[args.batched_env]
     options = {
         "layouts": args.layouts,
         "episodes_per_layout": args.episodes_per_layout,
@@ -94,24 +101,27 @@ def main() -> None:
     )
     rates = []
     for workers in args.env_workers:
-        for n in args.n_envs:
-            if workers > n:
-                continue
-            steps, wall, total = rate(
-                args.env,
-                args.config,
-                n,
-                args.timesteps,
-                args.n_steps,
-                env_workers=workers,
-                **options,
-            )
-            rates.append(steps / wall)
-            print(
-                f"{workers} env worker(s), {n:3d} envs: {steps:7d} steps in {wall:7.1f} s of "
-                f"training ({total:.1f} s with setup and evaluation) = {rates[-1]:8.0f} steps/s, "
-                f"x{rates[-1] / rates[0]:.2f} the first row's rate"
-            )
+        for fast in batched:
+            for n in args.n_envs:
+                if workers > n:
+                    continue
+                steps, wall, total = rate(
+                    args.env,
+                    args.config,
+                    n,
+                    args.timesteps,
+                    args.n_steps,
+                    env_workers=workers,
+                    batched_env=fast,
+                    **options,
+                )
+                rates.append(steps / wall)
+                print(
+                    f"{workers} env worker(s), {'batched' if fast else 'per env':7s}, {n:3d} "
+                    f"envs: {steps:7d} steps in {wall:7.1f} s of training ({total:.1f} s with "
+                    f"setup and evaluation) = {rates[-1]:8.0f} steps/s, "
+                    f"x{rates[-1] / rates[0]:.2f} the first row's rate"
+                )
 
 
 if __name__ == "__main__":

@@ -56,15 +56,20 @@ OPTIONS = {
     "shaping_anneal_steps": 10_000,
     "prev_action": True,
     "goal_bearing": "cos_sin",
+    "lidar": "log",
     "frame_stack": 3,
     "normalize": True,
     "bc_episodes": 20,
     "bc_epochs": 4,
+    "bc_expert": "geodesic",
+    "dagger_rounds": 2,
 }
 NEEDS = {  # options that only make sense with another one
     "episodes_per_layout": {"layouts": "procedural"},
     "shaping_anneal_steps": {"shaping_weight": 0.5},
     "bc_epochs": {"bc_episodes": 20},
+    "bc_expert": {"bc_episodes": 20},
+    "dagger_rounds": {"bc_episodes": 20},
 }
 
 
@@ -86,7 +91,7 @@ def test_every_option_together_round_trips_and_old_specs_still_load():
     assert RunSpec.from_json(json.loads(json.dumps(dataclasses.asdict(spec)))) == spec
     assert spec.name == (
         "complex_sparse_sac_curriculum-success_procedural-epl3_pbs0.5-anneal10000_prevact_cossin"
-        "_stack3_vecnorm_bc20-e4_s0"
+        "_loglidar_stack3_vecnorm_bc20-e4-geo-dagger2_s0"
     )
     # a spec.json written before the options existed: their defaults, the name it had
     old = {"env": "complex", "config": "ppo_anneal", "reward": "shaped", "seed": 0}
@@ -117,6 +122,16 @@ def test_every_option_together_round_trips_and_old_specs_still_load():
         ({"normalize": 1}, "normalize must be True or False"),
         ({"bc_episodes": -1}, "bc_episodes must be an int >= 0"),
         ({"bc_epochs": 0}, "bc_epochs must be an int >= 1"),
+        ({"lidar": "sqrt"}, r"lidar must be one of \('linear', 'log'\)"),
+        ({"env": "simple", "lidar": "log"}, "lidar='log' applies to env='complex' only"),
+        ({"bc_episodes": 5, "bc_expert": "oracle"}, r"bc_expert must be one of \('gap', 'geo"),
+        ({"bc_expert": "geodesic"}, "bc_expert and dagger_rounds need bc_episodes > 0"),
+        ({"dagger_rounds": 2}, "bc_expert and dagger_rounds need bc_episodes > 0"),
+        ({"bc_episodes": 5, "dagger_rounds": -1}, "dagger_rounds must be an int >= 0"),
+        (
+            {"env": "simple", "bc_episodes": 5, "bc_expert": "geodesic"},
+            "bc_expert='geodesic' needs env='complex'",
+        ),
         ({"n_envs": 65}, r"n_envs must be in \[1, 64\]"),
         ({"config": "td3"}, "config must be one of .*'sac'"),
     ],
@@ -191,6 +206,30 @@ def test_the_observation_options_transform_the_raw_observation():
     np.testing.assert_array_equal(obs[64:], [1.0, -0.25])  # clipped, as the env drives it
     assert ObservationOptions().identity and ObservationOptions().size(63) == 63
     assert options.size(63) == 66 and options.size(2) == 5
+
+
+def test_the_log_lidar_option_takes_the_log_of_the_ranges_in_metres():
+    options = ObservationOptions(goal_bearing="cos_sin", lidar="log")
+    env = NavObservation(nav.ShortRangeNavEnv(), options)
+    raw = nav.ShortRangeNavEnv()
+    obs, _ = env.reset(seed=4)
+    obs_raw, _ = raw.reset(seed=4)
+    assert obs.shape == (64,) and env.observation_space.contains(obs)
+    np.testing.assert_allclose(obs[3:], np.log(obs_raw[2:] * 10.0), rtol=1e-6)
+    assert obs[0] == obs_raw[0]
+    space = env.observation_space
+    np.testing.assert_allclose(space.low[3:], np.log(0.08), rtol=1e-6)
+    np.testing.assert_allclose(space.high[3:], np.log(10.0), rtol=1e-6)
+    # only the lidar entries change: the simplified env's two goal entries pass untouched
+    assert ObservationOptions(lidar="log").transform(np.array([0.3, -0.5]), None).tolist() == [
+        pytest.approx(0.3),
+        -0.5,
+    ]
+    # the card keeps the key only when it is not the default, and reads it back
+    assert "lidar" not in ObservationOptions().to_dict()
+    assert ObservationOptions.from_dict(options.to_dict()) == options
+    with pytest.raises(ValueError, match=r"card: lidar must be one of \('linear', 'log'\)"):
+        ObservationOptions.from_dict({"prev_action": False, "lidar": "sqrt"}, where="card")
 
 
 def test_procedural_layouts_and_shaping_reach_the_training_envs():
@@ -405,6 +444,52 @@ def test_behaviour_cloning_fits_the_gap_followers_actions(config):
     venv.close()
 
 
+def test_the_geodesic_expert_reaches_goals_the_gap_follower_misses():
+    env = nav.ShortRangeNavEnv(layout_split="validation")
+    seeds = range(study.VALID_SEED0, study.VALID_SEED0 + 20)
+    expert = [nav.run_episode(env, nav.GeodesicExpert(env), s) for s in seeds]
+    follower = [nav.run_episode(env, nav.GapFollower(), s) for s in seeds]
+    assert sum(r.success for r in expert) > sum(r.success for r in follower)
+    # its steering point lies on the way down the geodesic field, carrot metres away
+    env.reset(seed=study.VALID_SEED0)
+    teacher = nav.GeodesicExpert(env, carrot=0.8)
+    x, y, _ = env.world.pose
+    px, py = teacher.steering_point(x, y)
+    field = env.geodesic_potential()
+    assert np.hypot(px - x, py - y) >= 0.8 - 1e-9 and field(px, py) > field(x, y)
+    with pytest.raises(ValueError, match="needs the complex env"):
+        nav.GeodesicExpert(nav.ShortRangeNavSimpleEnv())
+    with pytest.raises(ValueError, match="carrot must be > 0"):
+        nav.GeodesicExpert(env, carrot=0.0)
+
+
+def test_dagger_rounds_let_the_student_drive_and_the_expert_label(tmp_path):
+    spec = spec_with(
+        timesteps=64,
+        eval_episodes=1,
+        log_every=64,
+        layouts="procedural",
+        lidar="log",
+        normalize=True,
+        bc_episodes=2,
+        bc_epochs=2,
+        bc_expert="geodesic",
+        dagger_rounds=2,
+        extra={"n_steps": 64, "batch_size": 64, "n_epochs": 1},
+    )
+    train_run(spec, tmp_path, **QUIET)
+    bc = json.loads((tmp_path / spec.name / "bc.json").read_text())
+    rounds = bc["rounds"]
+    assert [r["driver"] for r in rounds] == ["expert", "student", "student"]
+    assert bc["expert_success_rate"] == rounds[0]["success_rate"]
+    # each fit is on every label so far: the sample counts grow by each round's episodes
+    assert rounds[0]["samples"] < rounds[1]["samples"] < rounds[2]["samples"] == bc["samples"]
+    assert bc["env_steps"] == bc["samples"]
+    again = tmp_path / "again"
+    train_run(spec, again, **QUIET)  # seeded: the same rounds, bit for bit
+    assert json.loads((again / spec.name / "bc.json").read_text()) == bc
+
+
 ACT_IN_A_FRESH_PROCESS = """
 import json, sys
 import cso_tutorial.navigation as nav
@@ -434,6 +519,7 @@ def test_a_model_with_every_observation_option_acts_on_raw_observations_in_a_new
         log_every=128,
         prev_action=True,
         goal_bearing="cos_sin",
+        lidar="log",
         frame_stack=3,
         normalize=True,
         extra={"n_steps": 64, "batch_size": 64, "n_epochs": 1},
@@ -446,6 +532,7 @@ def test_a_model_with_every_observation_option_acts_on_raw_observations_in_a_new
     assert card["checkpoint"] == "model.zip" and card["options"] == {
         "prev_action": True,
         "goal_bearing": "cos_sin",
+        "lidar": "log",
         "frame_stack": 3,
         "normalize": True,
     }

@@ -27,13 +27,22 @@ def test_the_batched_ppo_is_asked_for_by_name_and_builds_its_minibatches():
     from cso_tutorial.navigation.study import DEFAULT_CONFIGS, build_model, make_vec_env
 
     assert "ppo_batched" in CONFIGS and "ppo_batched" not in DEFAULT_CONFIGS
-    assert set(DEFAULT_CONFIGS) == set(CONFIGS) - {"ppo_batched", "a2c_batched"}
+    assert set(DEFAULT_CONFIGS) == set(CONFIGS) - {"ppo_batched", "ppo_wide", "a2c_batched"}
     spec = RunSpec(env="simple", config="ppo_batched", n_envs=2)
     env = make_vec_env(spec)
     try:
         model = build_model(spec, env)
         assert (model.n_steps, model.batch_size) == (512, 1024)
         assert model.learning_rate(1.0) == 3e-4 and model.learning_rate(0.0) == 0.0  # annealed
+        # ppo_wide: the same batches, [256, 256] networks, initial action std exp(-1)
+        wide = build_model(RunSpec(env="simple", config="ppo_wide", n_envs=2), env)
+        assert (wide.n_steps, wide.batch_size) == (512, 1024)
+        assert [
+            m.out_features
+            for m in wide.policy.mlp_extractor.policy_net
+            if hasattr(m, "out_features")
+        ] == [256, 256]
+        assert float(wide.policy.log_std.detach()[0]) == -1.0
     finally:
         env.close()
 

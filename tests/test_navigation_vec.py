@@ -78,3 +78,46 @@ def test_bad_worker_counts_are_refused(bad):
         GroupedSubprocVecEnv(fns, n_workers=bad)
     with pytest.raises(ValueError, match="env_workers"):
         RunSpec(env="simple", config="ppo_default", n_envs=3, env_workers=bad)
+
+
+def test_the_batched_vec_env_gives_the_dummy_vec_envs_transitions_until_a_contact():
+    """Batched physics and lidar equal pymunk's and the env's own, step for step, except on the
+    step after an episode that ended in contact (pymunk's stale contact from it, which the
+    batched path models only roughly): each env is compared up to that step."""
+    import dataclasses
+
+    from cso_tutorial.navigation.vec import BatchedNavVecEnv
+
+    spec = RunSpec(env="complex", config="ppo_default", n_envs=6, layouts="procedural")
+    spec = dataclasses.replace(spec, episodes_per_layout=3, shaping_weight=0.1, lidar="log")
+    dummy = make_vec_env(spec)
+    fast = make_vec_env(dataclasses.replace(spec, batched_env=True))
+    assert isinstance(fast, BatchedNavVecEnv) and "batchenv" in fast_name(spec)
+    rng = np.random.default_rng(1)
+    a, b = dummy.reset(), fast.reset()
+    np.testing.assert_array_equal(a, b)
+    live = np.ones(6, dtype=bool)
+    compared = ends = 0
+    for _ in range(300):
+        actions = rng.uniform(-1, 1, (6, 2)).astype(np.float32)
+        actions[:, 0] = np.abs(actions[:, 0])  # forward, turning a little: long episodes that
+        actions[:, 1] *= 0.3  # end in walls, beam collisions and timeouts
+        a, ra, da, ia = dummy.step(actions)
+        b, rb, db, ib = fast.step(actions)
+        for i in np.flatnonzero(live):
+            np.testing.assert_allclose(a[i], b[i], rtol=0, atol=1e-6)
+            assert ra[i] == pytest.approx(rb[i], abs=1e-6) and da[i] == db[i]
+            assert ia[i]["outcome"] == ib[i]["outcome"]
+            compared += 1
+            if da[i]:
+                ends += 1
+                live[i] = not ia[i]["contact"]
+    assert compared > 300 and ends >= 3
+    with pytest.raises(ValueError, match="batches ShortRangeNavEnv only"):
+        BatchedNavVecEnv([partial(make_env, RunSpec(env="simple", config="ppo_default"))])
+
+
+def fast_name(spec: RunSpec) -> str:
+    import dataclasses
+
+    return dataclasses.replace(spec, batched_env=True).name

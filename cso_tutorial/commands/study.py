@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 
 from ..files import atomic_savefig, atomic_write_text, check_output_dir
-from ..navigation.observations import GOAL_BEARINGS
+from ..navigation.observations import GOAL_BEARINGS, LIDAR_SCALES
 from ..navigation.study import (
     ALGO_CONFIGS,
     DEFAULT_CONFIGS,
@@ -33,6 +33,7 @@ from ..navigation.study import (
     ship_best_model,
     train_run,
 )
+from ..navigation.warmstart import EXPERTS
 from .provenance import command_line, write_command_log
 
 
@@ -59,11 +60,15 @@ OPTION_FLAGS = (
     ("shaping_gamma", "--shaping-gamma"),
     ("prev_action", "--prev-action"),
     ("goal_bearing", "--goal-bearing"),
+    ("lidar", "--lidar"),
     ("frame_stack", "--frame-stack"),
     ("normalize", "--normalize"),
     ("bc_episodes", "--bc-episodes"),
     ("bc_epochs", "--bc-epochs"),
+    ("bc_expert", "--bc-expert"),
+    ("dagger_rounds", "--dagger-rounds"),
     ("env_workers", "--env-workers"),
+    ("batched_env", "--batched-env"),
 )
 
 
@@ -108,11 +113,15 @@ def study_specs(args: argparse.Namespace) -> list[RunSpec]:
                         shaping_gamma=args.shaping_gamma,
                         prev_action=args.prev_action,
                         goal_bearing=args.goal_bearing,
+                        lidar=args.lidar if complex_only else "linear",
                         frame_stack=args.frame_stack,
                         normalize=args.normalize,
                         bc_episodes=args.bc_episodes,
                         bc_epochs=args.bc_epochs,
+                        bc_expert=args.bc_expert,
+                        dagger_rounds=args.dagger_rounds,
                         env_workers=args.env_workers,
+                        batched_env=args.batched_env and complex_only,
                     )
                 )
     return specs
@@ -271,6 +280,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="processes that step the training envs, each a slice in sequence (1: all in the "
         "training process; the transitions do not depend on it)",
     )
+    p.add_argument(
+        "--batched-env",
+        action="store_true",
+        help="complex env: step the physics and lidar of all training envs of a process in one "
+        "numpy pass (equal to pymunk's to rounding until a contact ends the episode)",
+    )
     p.add_argument("--reward", choices=("sparse", "shaped"), default="sparse")
     p.add_argument(
         "--curriculum",
@@ -376,6 +391,13 @@ def _add_option_arguments(p: argparse.ArgumentParser) -> None:
         help="goal bearing as the paper's theta/pi or as (cos, sin), continuous behind the robot",
     )
     p.add_argument(
+        "--lidar",
+        choices=LIDAR_SCALES,
+        default="linear",
+        help="complex env: lidar entries as the paper's range/10 or as ln(range), which "
+        "spreads the near ranges that decide collisions",
+    )
+    p.add_argument(
         "--frame-stack",
         type=int,
         default=1,
@@ -393,3 +415,17 @@ def _add_option_arguments(p: argparse.ArgumentParser) -> None:
         help="behaviour-cloning warm start: gap-follower episodes to fit the policy to (0: off)",
     )
     p.add_argument("--bc-epochs", type=int, default=10, help="epochs of the warm start's fit")
+    p.add_argument(
+        "--bc-expert",
+        choices=EXPERTS,
+        default="gap",
+        help="the warm start's expert: the gap follower, or the privileged geodesic teacher "
+        "(plans on the map; complex env)",
+    )
+    p.add_argument(
+        "--dagger-rounds",
+        type=int,
+        default=0,
+        help="DAgger rounds after the first fit: the student drives --bc-episodes episodes, "
+        "the expert labels them, the student is refitted on all labels (0: off)",
+    )

@@ -20,6 +20,9 @@ One protocol for every short-range navigation result (``study --report-only`` wr
   (``baseline_test_episodes.csv``) and runs on procedural layouts.
 * Success, collision, timeout and out-of-range rates are all shown; the path ratio is the path
   over (start distance - goal radius), over successful episodes.
+* **Experience**: ``steps`` counts the RL steps; ``warm_start_steps`` the env steps of a
+  behaviour-cloning warm start (the expert's demonstrations and the DAgger rounds, ``bc.json``),
+  so the experience a row used is their sum.
 """
 
 from __future__ import annotations
@@ -43,6 +46,7 @@ PROTOCOL_COLUMNS = (
     "env",
     "seeds",
     "steps",
+    "warm_start_steps",
     "train_wall_s",
     "layouts",
     "success",
@@ -107,6 +111,10 @@ def run_record(run_dir: Path) -> dict:
         unseen_st = rep.get(f"{prefix}eval_heldout_layouts_stochastic", {})
     episodes_file = run_dir / ("best_eval_episodes.csv" if prefix else "eval_episodes.csv")
     episodes = read_csv(episodes_file) if procedural and episodes_file.is_file() else None
+    warm = 0
+    if (run_dir / "bc.json").is_file():
+        bc = json.loads((run_dir / "bc.json").read_text())
+        warm = int(bc.get("env_steps", bc["samples"]))  # one round: every sample is a step
     return {
         "run": run_dir.name,
         "spec": spec,
@@ -118,6 +126,7 @@ def run_record(run_dir: Path) -> dict:
         "unseen": unseen,
         "unseen_stochastic": unseen_st,
         "episodes": episodes,
+        "warm_start_steps": warm,
     }
 
 
@@ -157,6 +166,7 @@ def protocol_rows(folder: str | Path, baseline_episodes: list[dict] | None = Non
             "env": recs[0]["spec"]["env"],
             "seeds": len(recs),
             "steps": int(np.mean([r["report"]["timesteps"] for r in recs])),
+            "warm_start_steps": int(np.mean([r["warm_start_steps"] for r in recs])),
             "train_wall_s": round(float(np.mean([r["report"]["train_wall_s"] for r in recs])), 1),
             "layouts": recs[0]["layouts"],
             "success": round(mean, 4),
@@ -213,7 +223,8 @@ def _f(x, digits: int = 2) -> str:
 def protocol_table(rows: list[dict]) -> str:
     """The markdown form of :func:`protocol_rows`."""
     lines = [
-        "| configuration | seeds | steps | layouts | success (det.) [95 % CI over seeds] "
+        "| configuration | seeds | steps (RL + warm start) | layouts "
+        "| success (det.) [95 % CI over seeds] "
         "| success (stoch.) | collision | timeout | out of range | path ratio "
         "| vs gap follower [95 % CI] | verdict |",
         "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---|",
@@ -229,8 +240,10 @@ def protocol_table(rows: list[dict]) -> str:
             if not math.isfinite(r["vs_gap_follower"])
             else (f"{r['vs_gap_follower']:+.2f} [{r['vs_low']:+.2f}, {r['vs_high']:+.2f}]")
         )
+        warm = int(r.get("warm_start_steps", 0) or 0)
+        steps = f"{r['steps']}" + (f" + {warm}" if warm else "")
         lines.append(
-            f"| {r['configuration']} | {r['seeds']} | {r['steps']} | {r['layouts']} "
+            f"| {r['configuration']} | {r['seeds']} | {steps} | {r['layouts']} "
             f"| {_f(r['success'])}{ci} | {_f(r['success_stochastic'])} | {_f(r['collision'])} "
             f"| {_f(r['timeout'])} | {_f(r['out_of_range'])} | {_f(r['path_ratio'])} | {vs} "
             f"| {r['verdict'] or '-'} |"

@@ -9,12 +9,13 @@ Opt-in: procedural layout splits that cannot be memorised (:mod:`.layouts`,
 with its frame stack and normalisation that acts on the raw env's observations.
 
 The study (:mod:`.study`, ``python -m cso_tutorial study``) wires them in as options, with the
-observation options of :mod:`.observations` (previous action, goal bearing as cos/sin), a
-behaviour-cloning warm start from the gap follower (:mod:`.warmstart`), a success-rate
-curriculum (:mod:`.callbacks`) and SAC beside PPO and A2C.
+observation options of :mod:`.observations` (previous action, goal bearing as cos/sin, log
+lidar ranges), a behaviour-cloning warm start from the gap follower or the privileged
+:class:`GeodesicExpert` with DAgger rounds (:mod:`.warmstart`), a success-rate curriculum
+(:mod:`.callbacks`) and SAC beside PPO and A2C.
 """
 
-from .baseline import GapFollower
+from .baseline import GapFollower, GeodesicExpert
 from .envs import (
     COLLISION_RANGE,
     GOAL_RADIUS,
@@ -44,6 +45,7 @@ __all__ = [
     "LAYOUT_SPLITS",
     "EpisodeResult",
     "GapFollower",
+    "GeodesicExpert",
     "GeodesicPotential",
     "LoadedPolicy",
     "ObsNormalisation",

@@ -108,3 +108,97 @@ class GapFollower:
             return np.stack([self.predict(o)[0] for o in obs]), None
         v, w = self.command(obs)
         return normalise_command(v, w), None
+
+
+#: The 8 neighbours of a block, for the descent of the geodesic field.
+_NEIGHBOURS = ((-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1))
+
+
+class GeodesicExpert:
+    """A privileged teacher: the gap follower steering at a point of the geodesic path.
+
+    It reads what no policy is given: the env's map, the robot's pose and the episode's geodesic
+    distance field to the goal (:meth:`~cso_tutorial.navigation.envs.ShortRangeNavEnv.
+    geodesic_potential`, Fast Marching around the obstacles). Each step it walks down the field
+    from the robot's 0.2 m block (steepest descent over the 8 neighbours) until the walk is
+    ``carrot`` metres from the robot, and gives :class:`GapFollower` that point as its goal (its
+    bearing, and the smaller of its distance and the goal's). So it heads for the door that leads
+    to the goal rather than at the wall between, and the gap selection still keeps the body off
+    obstacles. Where the walk reaches the goal's block first, it steers at the goal itself.
+
+    It is the teacher of the study's ``--bc-expert geodesic`` warm start (imitation with
+    DAgger, :mod:`~cso_tutorial.navigation.warmstart`): the student sees only the observation.
+
+    Args:
+        env: The :class:`~cso_tutorial.navigation.envs.ShortRangeNavEnv` it drives (or a wrapper
+            of it); it reads ``env.unwrapped``.
+        carrot: Distance of the steering point along the geodesic path, metres (> 0).
+        **gap_kwargs: Arguments of the :class:`GapFollower` it steers with.
+    """
+
+    def __init__(self, env, carrot: float = 0.8, **gap_kwargs) -> None:
+        if not carrot > 0:
+            raise ValueError(f"carrot must be > 0 metres, got {carrot}")
+        self.env = env.unwrapped
+        if not hasattr(self.env, "geodesic_potential"):
+            raise ValueError(
+                "GeodesicExpert needs the complex env (ShortRangeNavEnv, a map to plan on), got "
+                f"{type(self.env).__name__}"
+            )
+        self.carrot = float(carrot)
+        self.follower = GapFollower(**gap_kwargs)
+        self._field = None
+        self._episode = None
+
+    def reset(self) -> None:
+        """Forget the episode's field and the follower's turning side (call at each start)."""
+        self.follower.reset()
+        self._field = None
+
+    def field(self):
+        """The current episode's :class:`~cso_tutorial.navigation.shaping.GeodesicPotential`
+        (built on the first call of an episode: about a millisecond)."""
+        env = self.env
+        key = (env.layout_index, env.goal)
+        if self._field is None or self._episode != key:
+            self._field, self._episode = env.geodesic_potential(), key
+        return self._field
+
+    def steering_point(self, x: float, y: float) -> tuple[float, float]:
+        """The point ``carrot`` metres along the geodesic descent from ``(x, y)``, or the goal."""
+        potential = self.field()
+        dist, size = potential.distance, potential.block
+        (ox, oy), (h, w) = potential.plan.origin, potential.distance.shape
+        i = min(max(int((y - oy) / size), 0), h - 1)
+        j = min(max(int((x - ox) / size), 0), w - 1)
+        goal = self.env.goal
+        if math.hypot(goal[0] - x, goal[1] - y) <= self.carrot:
+            return goal
+        while True:
+            best, value = None, dist[i, j]
+            for di, dj in _NEIGHBOURS:
+                a, b = i + di, j + dj
+                if 0 <= a < h and 0 <= b < w and dist[a, b] < value:
+                    best, value = (a, b), dist[a, b]
+            if best is None:  # the goal's block
+                return goal
+            i, j = best
+            px, py = ox + (j + 0.5) * size, oy + (i + 0.5) * size
+            if math.hypot(px - x, py - y) >= self.carrot:
+                return px, py
+
+    def command(self, obs: np.ndarray) -> tuple[float, float]:
+        """``(v, w)`` in m/s and rad/s: the follower's command toward :meth:`steering_point`."""
+        x, y, th = self.env.world.pose
+        px, py = self.steering_point(x, y)
+        bearing = (math.atan2(py - y, px - x) - th + math.pi) % (2 * math.pi) - math.pi
+        goal = self.env.goal
+        r = min(math.hypot(goal[0] - x, goal[1] - y), math.hypot(px - x, py - y))
+        steer = np.array(obs, dtype=np.float32)
+        steer[0], steer[1] = r / R_SCALE, bearing / math.pi
+        return self.follower.command(steer)
+
+    def predict(self, obs: np.ndarray, state=None, episode_start=None, deterministic: bool = True):
+        """SB3-style ``predict`` for one observation of the env it drives."""
+        v, w = self.command(np.asarray(obs))
+        return normalise_command(v, w), None

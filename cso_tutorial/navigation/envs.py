@@ -276,6 +276,7 @@ class ShortRangeNavBase(gym.Env):
         self._phi = float("nan")  # Phi at the current pose
         self._seeded = False  # the current reset was given a seed
         self._reset_options: dict[str, Any] = {}
+        self._prefetched = None  # (StepResult, ranges) of the next step, computed in a batch
 
     # ------------------------------------------------------------------------------- hooks
     def _make_world(self, k: int) -> World:
@@ -332,6 +333,7 @@ class ShortRangeNavBase(gym.Env):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
+        self._prefetched = None
         if seed is not None:
             self._worlds.clear()  # fresh pymunk spaces: bit-exact seeded episodes
         self._seeded = seed is not None
@@ -389,16 +391,33 @@ class ShortRangeNavBase(gym.Env):
         self._phi = phi
         return {"potential": phi, "shaping": term, "shaping_weight": weight}
 
+    def prefetch(self, result, ranges: np.ndarray | None) -> None:
+        """Hand the next :meth:`step` its world step and sensor reading, computed outside.
+
+        :class:`~cso_tutorial.navigation.vec.BatchedNavVecEnv` drives all its envs' worlds in one
+        numpy pass (:mod:`cso_tutorial.world.batch`) and then steps each env, which uses these
+        instead of stepping its own world and reading its own sensors. Used once.
+
+        Args:
+            result: The :class:`~cso_tutorial.world.sim.StepResult` of driving this env's world
+                with the next step's action (the world already moved).
+            ranges: The lidar ranges at the new pose, metres (None: read them in ``step``).
+        """
+        self._prefetched = (result, ranges)
+
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self.world is None:
             raise RuntimeError("call reset() before step()")
         v, w = denormalise_action(action)  # raises ValueError before anything changes
-        result = self.world.step(v, w)
+        if self._prefetched is None:
+            result, ranges = self.world.step(v, w), None
+        else:
+            (result, ranges), self._prefetched = self._prefetched, None
         self._steps += 1
         self._path += result.distance
         pose = result.pose
         self._trail.append((pose[0], pose[1]))
-        self._ranges = self._read_sensors()
+        self._ranges = self._read_sensors() if ranges is None else ranges
         obs = self._observe(pose)
         prev = self._dist
         self._dist = math.hypot(self.goal[0] - pose[0], self.goal[1] - pose[1])
@@ -803,6 +822,18 @@ class ShortRangeNavEnv(ShortRangeNavBase):
         """Minus the geodesic distance to ``goal`` in the current layout (once per episode)."""
         plan, masks = self._layout(self.layout_index)
         return GeodesicPotential(plan, masks, goal)
+
+    def geodesic_potential(self) -> GeodesicPotential:
+        """The current episode's geodesic field to the goal (a fresh one per call, about a
+        millisecond): what the shaping pays on, and what a privileged teacher plans with
+        (:class:`~cso_tutorial.navigation.baseline.GeodesicExpert`); no policy observes it.
+
+        Raises:
+            RuntimeError: Before the first ``reset``.
+        """
+        if self.layout_index < 0:
+            raise RuntimeError("call reset() before geodesic_potential()")
+        return self._make_potential(self.goal)
 
     def _observe(self, pose: tuple[float, float, float]) -> np.ndarray:
         """Goal polar coordinates and the lidar ranges (``self._ranges``) scaled by ``R_SCALE``."""

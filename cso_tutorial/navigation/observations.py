@@ -1,8 +1,9 @@
-"""Observation options of the navigation study: the previous action and the goal bearing as
-(cos, sin), one transform shared by training and :func:`~cso_tutorial.navigation.load_policy`.
+"""Observation options of the navigation study: the previous action, the goal bearing as
+(cos, sin) and log lidar ranges, one transform shared by training and
+:func:`~cso_tutorial.navigation.load_policy`.
 
 The envs' observation is the paper's: goal distance ``r / 10``, goal bearing ``theta / pi`` and,
-in the complex env, 61 lidar ranges ``/ 10``. Two opt-in changes (off by default):
+in the complex env, 61 lidar ranges ``/ 10``. Three opt-in changes (off by default):
 
 * ``prev_action=True`` appends the action the robot executed on the previous step (the two
   normalised numbers in ``[-1, 1]``, zeros after a reset). A reactive policy sees only the present;
@@ -10,6 +11,11 @@ in the complex env, 61 lidar ranges ``/ 10``. Two opt-in changes (off by default
 * ``goal_bearing="cos_sin"`` replaces ``theta / pi`` by ``(cos theta, sin theta)``. The angle
   jumps from +1 to -1 when the goal passes behind the robot, two nearly identical situations at
   opposite ends of the input; the pair is continuous all round.
+* ``lidar="log"`` replaces each lidar entry ``range / 10`` by ``ln(range)`` (metres; from
+  ``ln 0.08 = -2.53`` to ``ln 10 = 2.30``). On the linear scale the ranges that decide a
+  collision (0.25 m) or a pass (a 1 m door) are squeezed into 0.025-0.1 of a [0, 1] input, beside
+  walls 8 m away; on the log scale a 0.1 m change at 0.3 m moves the input as much as a 3 m
+  change at 9 m. Complex env only (the simplified env has no lidar).
 
 :meth:`ObservationOptions.transform` computes the new observation from the raw one and the
 previous action. :class:`NavObservation` applies it in training (a gymnasium wrapper);
@@ -30,6 +36,10 @@ from gymnasium import spaces
 
 #: Values of ``goal_bearing``: the paper's ``theta / pi``, or ``(cos theta, sin theta)``.
 GOAL_BEARINGS = ("angle", "cos_sin")
+#: Values of ``lidar``: the paper's ``range / 10``, or ``ln(range)`` with the range in metres.
+LIDAR_SCALES = ("linear", "log")
+#: The raw observation's lidar scale (``range / LIDAR_SCALE``, metres; the envs' ``R_SCALE``).
+LIDAR_SCALE = 10.0
 
 
 def previous_action(action: Any) -> np.ndarray:
@@ -45,13 +55,16 @@ class ObservationOptions:
     Attributes:
         prev_action: Append the previous executed action (2 entries).
         goal_bearing: ``"angle"`` (``theta / pi``, the paper's) or ``"cos_sin"`` (2 entries).
+        lidar: ``"linear"`` (``range / 10``, the paper's) or ``"log"`` (``ln(range)``).
 
     Raises:
-        ValueError: ``prev_action`` not a bool, or ``goal_bearing`` not in :data:`GOAL_BEARINGS`.
+        ValueError: ``prev_action`` not a bool, ``goal_bearing`` not in :data:`GOAL_BEARINGS`,
+            or ``lidar`` not in :data:`LIDAR_SCALES`.
     """
 
     prev_action: bool = False
     goal_bearing: str = "angle"
+    lidar: str = "linear"
 
     def __post_init__(self) -> None:
         if not isinstance(self.prev_action, bool):
@@ -60,11 +73,13 @@ class ObservationOptions:
             raise ValueError(
                 f"goal_bearing must be one of {GOAL_BEARINGS}, got {self.goal_bearing!r}"
             )
+        if self.lidar not in LIDAR_SCALES:
+            raise ValueError(f"lidar must be one of {LIDAR_SCALES}, got {self.lidar!r}")
 
     @property
     def identity(self) -> bool:
         """True when the options change nothing (the raw observation is used as it is)."""
-        return not self.prev_action and self.goal_bearing == "angle"
+        return not self.prev_action and self.goal_bearing == "angle" and self.lidar == "linear"
 
     def size(self, raw_size: int) -> int:
         """Entries of the transformed observation for a raw one of ``raw_size`` entries."""
@@ -81,11 +96,14 @@ class ObservationOptions:
         obs = np.asarray(obs, dtype=np.float32).ravel()
         if self.identity:
             return obs
-        parts = [obs]
+        rest = obs[2:]
+        if self.lidar == "log" and rest.size:
+            rest = np.log(rest * np.float32(LIDAR_SCALE)).astype(np.float32)
+        parts = [obs[:2], rest]
         if self.goal_bearing == "cos_sin":
             theta = float(obs[1]) * math.pi
             bearing = np.array([math.cos(theta), math.sin(theta)], dtype=np.float32)
-            parts = [obs[:1], bearing, obs[2:]]
+            parts = [obs[:1], bearing, rest]
         if self.prev_action:
             parts.append(np.asarray(prev_action, dtype=np.float32).reshape(2))
         return np.concatenate(parts)
@@ -93,6 +111,9 @@ class ObservationOptions:
     def space(self, raw: spaces.Box) -> spaces.Box:
         """The observation space of the transformed observation (``raw``: the env's)."""
         low, high = raw.low.astype(np.float32), raw.high.astype(np.float32)
+        if self.lidar == "log" and low.size > 2:
+            low = np.concatenate([low[:2], np.log(low[2:] * LIDAR_SCALE)]).astype(np.float32)
+            high = np.concatenate([high[:2], np.log(high[2:] * LIDAR_SCALE)]).astype(np.float32)
         if self.goal_bearing == "cos_sin":
             low = np.concatenate([low[:1], [-1.0, -1.0], low[2:]]).astype(np.float32)
             high = np.concatenate([high[:1], [1.0, 1.0], high[2:]]).astype(np.float32)
@@ -102,19 +123,24 @@ class ObservationOptions:
         return spaces.Box(low, high, dtype=np.float32)
 
     def to_dict(self) -> dict[str, Any]:
-        """The options as the card stores them."""
-        return {"prev_action": self.prev_action, "goal_bearing": self.goal_bearing}
+        """The options as the card stores them (``lidar`` only when not linear, so the cards of
+        models trained before the option existed read the same)."""
+        data = {"prev_action": self.prev_action, "goal_bearing": self.goal_bearing}
+        if self.lidar != "linear":
+            data["lidar"] = self.lidar
+        return data
 
     @classmethod
     def from_dict(cls, data: Any, where: str = "observation") -> ObservationOptions:
         """Options from :meth:`to_dict`'s form; ValueError naming ``where`` otherwise."""
-        if not isinstance(data, dict) or set(data) - {"prev_action", "goal_bearing"}:
+        if not isinstance(data, dict) or set(data) - {"prev_action", "goal_bearing", "lidar"}:
             raise ValueError(
-                f"{where}: must be an object with 'prev_action' and 'goal_bearing', got {data!r}"
+                f"{where}: must be an object with 'prev_action', 'goal_bearing' and optionally "
+                f"'lidar', got {data!r}"
             )
         try:
             prev = bool_or_raise(data.get("prev_action", False))
-            return cls(prev, data.get("goal_bearing", "angle"))
+            return cls(prev, data.get("goal_bearing", "angle"), data.get("lidar", "linear"))
         except ValueError as err:
             raise ValueError(f"{where}: {err}") from None
 

@@ -55,13 +55,16 @@ was, bit for bit):
 * ``curriculum="success"``: the goal distance moves up a level at 90 % success over the last
   100 training episodes and down at 50 % (:class:`~cso_tutorial.navigation.callbacks.
   SuccessCurriculum`, levels of :data:`CURRICULUM`) instead of by step count.
-* ``prev_action``, ``goal_bearing="cos_sin"`` (:mod:`~cso_tutorial.navigation.observations`),
+* ``prev_action``, ``goal_bearing="cos_sin"``, ``lidar="log"``
+  (:mod:`~cso_tutorial.navigation.observations`),
   ``frame_stack`` (``VecFrameStack``) and ``normalize`` (``VecNormalize`` of the observations
   over the stack, statistics saved as JSON beside every model zip): every model zip gets the
   card of :func:`~cso_tutorial.navigation.policy.save_policy`, so
   :func:`~cso_tutorial.navigation.policy.load_policy` acts on the raw env's observations.
-* ``bc_episodes``: a behaviour-cloning warm start from the gap follower before RL
-  (:mod:`~cso_tutorial.navigation.warmstart`).
+* ``bc_episodes``: a behaviour-cloning warm start before RL
+  (:mod:`~cso_tutorial.navigation.warmstart`), from the gap follower or (``bc_expert=
+  "geodesic"``) the privileged :class:`~cso_tutorial.navigation.baseline.GeodesicExpert`, with
+  ``dagger_rounds`` rounds of DAgger (the student drives, the expert labels).
 
 Model zips are loaded by :func:`load_model` (:mod:`~cso_tutorial.navigation.checkpoints`),
 which never unpickles their contents: a crafted zip cannot run code.
@@ -77,12 +80,14 @@ from functools import partial
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ..files import atomic_open, atomic_path, atomic_write_text
 from . import ENV_IDS
 from .checkpoints import LinearDecay, load_model, load_replay_buffer, save_replay_buffer
 from .evaluate import evaluate, results_table, summarise
 from .layouts import LAYOUT_SPLITS
-from .observations import GOAL_BEARINGS, NavObservation, ObservationOptions
+from .observations import GOAL_BEARINGS, LIDAR_SCALES, NavObservation, ObservationOptions
 from .policy import (
     CARD_SUFFIX,
     NORMALISATION_SUFFIX,
@@ -93,6 +98,7 @@ from .policy import (
     save_policy,
     write_card,
 )
+from .warmstart import EXPERTS
 
 #: SB3 class name and keyword arguments of each configuration of the paper's comparison.
 CONFIGS: dict[str, tuple[str, dict[str, Any]]] = {
@@ -114,6 +120,17 @@ CONFIGS: dict[str, tuple[str, dict[str, Any]]] = {
     "ppo_batched": (
         "PPO",
         {"n_steps": 512, "batch_size": 1024, "learning_rate": "linear:3e-4"},
+    ),
+    # ppo_batched with SB3's SAC-sized [256, 256] networks and an initial action std of
+    # exp(-1) = 0.37 instead of 1: a warm-started mean is not drowned in exploration noise
+    "ppo_wide": (
+        "PPO",
+        {
+            "n_steps": 512,
+            "batch_size": 1024,
+            "learning_rate": "linear:3e-4",
+            "policy_kwargs": {"net_arch": [256, 256], "log_std_init": -1.0},
+        },
     ),
     "a2c_default": ("A2C", {}),
     "a2c_batched": (
@@ -143,7 +160,7 @@ CONFIGS: dict[str, tuple[str, dict[str, Any]]] = {
 }
 #: What ``study`` trains by default: the paper's comparison (``ppo_batched`` and ``a2c_batched``
 #: are the many-env settings of the protocol runs, asked for by name).
-DEFAULT_CONFIGS = tuple(c for c in CONFIGS if c not in ("ppo_batched", "a2c_batched"))
+DEFAULT_CONFIGS = tuple(c for c in CONFIGS if c not in ("ppo_batched", "ppo_wide", "a2c_batched"))
 #: Off-policy configurations (see the module text), kept apart from the paper's PPO/A2C ones.
 OFF_POLICY_CONFIGS: dict[str, tuple[str, dict[str, Any]]] = {
     "sac": (
@@ -214,14 +231,25 @@ class RunSpec:
             linearly to 0.
         prev_action: Append the previous action to the observation.
         goal_bearing: ``"angle"`` or ``"cos_sin"``.
+        lidar: ``"linear"`` (the paper's ``range / 10``) or ``"log"`` (``ln(range)``); complex
+            env only.
         frame_stack: Observations stacked (``VecFrameStack``), 1 to 8 (1: none).
         normalize: ``VecNormalize`` of the observations (not the reward), over the stack.
-        bc_episodes: Gap-follower episodes of the behaviour-cloning warm start (0: none).
-        bc_epochs: Epochs of its fit.
+        bc_episodes: Expert episodes of the behaviour-cloning warm start (0: none), and the
+            student's episodes of each DAgger round.
+        bc_epochs: Epochs of its fit (of each round's fit).
+        bc_expert: The expert, ``"gap"`` (the gap follower) or ``"geodesic"`` (the privileged
+            :class:`~cso_tutorial.navigation.baseline.GeodesicExpert`; complex env only).
+        dagger_rounds: DAgger rounds after the first fit (0: plain behaviour cloning).
         env_workers: Processes that step the training envs: 1 (``DummyVecEnv``, in the training
             process) or more (:class:`~cso_tutorial.navigation.vec.GroupedSubprocVecEnv`, each
             worker stepping a slice of the ``n_envs`` in sequence). It changes the speed, not the
             transitions, so it is not part of the run's name.
+        batched_env: Step the training envs' physics and lidar for all envs of a process in one
+            numpy pass (:class:`~cso_tutorial.navigation.vec.BatchedNavVecEnv`; complex env
+            only). Evaluation envs are never batched. The motion equals pymunk's to rounding
+            until a contact (which ends the episode), so the transitions are the same up to
+            rounding, not bit for bit: it is part of the name (``batchenv``).
         extra: Keyword arguments for the SB3 algorithm, over the configuration's.
 
     Raises:
@@ -247,11 +275,15 @@ class RunSpec:
     shaping_gamma: float | None = None
     prev_action: bool = False
     goal_bearing: str = "angle"
+    lidar: str = "linear"
     frame_stack: int = 1
     normalize: bool = False
     bc_episodes: int = 0
     bc_epochs: int = 10
+    bc_expert: str = "gap"
+    dagger_rounds: int = 0
     env_workers: int = 1
+    batched_env: bool = False
     extra: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -274,6 +306,10 @@ class RunSpec:
         w = self.env_workers
         if not _is_int(w) or not 1 <= w <= self.n_envs:
             raise ValueError(f"env_workers must be an int in [1, n_envs={self.n_envs}], got {w!r}")
+        if not isinstance(self.batched_env, bool):
+            raise ValueError(f"batched_env must be True or False, got {self.batched_env!r}")
+        if self.batched_env and self.env != "complex":
+            raise ValueError("batched_env applies to env='complex' only (it batches the lidar)")
         self._check_layouts()
         self._check_shaping()
         self._check_observation()
@@ -324,12 +360,25 @@ class RunSpec:
             )
         if not isinstance(self.normalize, bool):
             raise ValueError(f"normalize must be True or False, got {self.normalize!r}")
+        if self.lidar not in LIDAR_SCALES:
+            raise ValueError(f"lidar must be one of {LIDAR_SCALES}, got {self.lidar!r}")
+        if self.lidar != "linear" and self.env != "complex":
+            raise ValueError("lidar='log' applies to env='complex' only (the simple env has none)")
 
     def _check_warm_start(self) -> None:
         if not _is_int(self.bc_episodes) or self.bc_episodes < 0:
             raise ValueError(f"bc_episodes must be an int >= 0, got {self.bc_episodes!r}")
         if not _is_int(self.bc_epochs) or self.bc_epochs < 1:
             raise ValueError(f"bc_epochs must be an int >= 1, got {self.bc_epochs!r}")
+        if self.bc_expert not in EXPERTS:
+            raise ValueError(f"bc_expert must be one of {EXPERTS}, got {self.bc_expert!r}")
+        if self.bc_expert == "geodesic" and self.env != "complex":
+            raise ValueError("bc_expert='geodesic' needs env='complex' (a map to plan on)")
+        n = self.dagger_rounds
+        if not _is_int(n) or n < 0:
+            raise ValueError(f"dagger_rounds must be an int >= 0, got {n!r}")
+        if (n > 0 or self.bc_expert != "gap") and self.bc_episodes == 0:
+            raise ValueError("bc_expert and dagger_rounds need bc_episodes > 0")
 
     @property
     def name(self) -> str:
@@ -352,13 +401,19 @@ class RunSpec:
             parts.append("prevact")
         if self.goal_bearing != "angle":
             parts.append(self.goal_bearing.replace("_", ""))
+        if self.lidar != "linear":
+            parts.append(f"{self.lidar}lidar")
         if self.frame_stack > 1:
             parts.append(f"stack{self.frame_stack}")
         if self.normalize:
             parts.append("vecnorm")
         if self.bc_episodes:
             epochs = f"-e{self.bc_epochs}" if self.bc_epochs != 10 else ""
-            parts.append(f"bc{self.bc_episodes}{epochs}")
+            expert = "-geo" if self.bc_expert == "geodesic" else ""
+            dagger = f"-dagger{self.dagger_rounds}" if self.dagger_rounds else ""
+            parts.append(f"bc{self.bc_episodes}{epochs}{expert}{dagger}")
+        if self.batched_env:
+            parts.append("batchenv")
         return "_".join(parts) + f"_s{self.seed}"
 
     @classmethod
@@ -384,7 +439,7 @@ class RunSpec:
     @property
     def observation(self) -> ObservationOptions:
         """The run's observation options."""
-        return ObservationOptions(self.prev_action, self.goal_bearing)
+        return ObservationOptions(self.prev_action, self.goal_bearing, self.lidar)
 
     def split(self, purpose: str) -> str | None:
         """The layout split of ``purpose`` (``"train"``, ``"validation"``, ``"test"``), or None
@@ -447,15 +502,21 @@ def make_vec_env(spec: RunSpec):
     from stable_baselines3.common.env_util import make_vec_env as sb3_make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, VecFrameStack, VecNormalize
 
-    from .vec import GroupedSubprocVecEnv
+    from .vec import BatchedNavVecEnv, GroupedSubprocVecEnv
 
     grouped = spec.env_workers > 1
+    if grouped:
+        cls, kwargs = GroupedSubprocVecEnv, {"n_workers": spec.env_workers}
+        if spec.batched_env:
+            kwargs["batched"] = True
+    else:
+        cls, kwargs = (BatchedNavVecEnv if spec.batched_env else DummyVecEnv), None
     venv = sb3_make_vec_env(
         partial(make_env, spec),
         n_envs=spec.n_envs,
         seed=spec.seed,
-        vec_env_cls=GroupedSubprocVecEnv if grouped else DummyVecEnv,
-        vec_env_kwargs={"n_workers": spec.env_workers} if grouped else None,
+        vec_env_cls=cls,
+        vec_env_kwargs=kwargs,
         monitor_kwargs={"info_keywords": ("is_success",)},
     )
     if spec.frame_stack > 1:
@@ -674,26 +735,66 @@ def resume_model(spec: RunSpec, run_dir: Path, env, timesteps: int):
 
 
 def warm_start(model, spec: RunSpec, env) -> dict[str, Any]:
-    """Behaviour cloning of the gap follower before RL (:mod:`~cso_tutorial.navigation.
-    warmstart`): ``spec.bc_episodes`` episodes (seeds from :data:`BC_SEED0`) in the run's
-    training env; with ``normalize`` the ``VecNormalize`` statistics are first fitted to the
-    demonstrations' inputs (as if they had been training observations), so the model is fitted
-    on what it will see. Returns the fit's numbers and the follower's success rate."""
-    from .warmstart import behaviour_clone, gap_follower_demonstrations
+    """Behaviour cloning of ``spec.bc_expert`` before RL (:mod:`~cso_tutorial.navigation.
+    warmstart`), then ``spec.dagger_rounds`` rounds of DAgger.
+
+    Round 0: the expert drives ``spec.bc_episodes`` episodes in the run's training env (seeds
+    from :data:`BC_SEED0`). Round ``r >= 1``: the deterministic student drives the next
+    ``bc_episodes`` seeds and the expert labels its states. After each round the model is fitted
+    on every label so far. With ``normalize`` the ``VecNormalize`` statistics are updated with each
+    round's inputs first (as if they had been training observations), so the model is fitted on
+    what it will see.
+
+    Returns:
+        The last fit's numbers (:func:`~cso_tutorial.navigation.warmstart.behaviour_clone`),
+        ``episodes`` (of round 0), ``expert_success_rate`` (round 0), ``env_steps`` (of all
+        rounds: the warm start's share of the run's experience) and ``rounds`` (per round: the
+        driver, its success rate, the samples and the fit).
+    """
+    from .warmstart import behaviour_clone, expert_demonstrations
 
     pipeline = LoadedPolicy(
         model, Path("model.zip"), spec.frame_stack, None, observation=spec.observation
     )
-    demo = gap_follower_demonstrations(
-        partial(make_env, spec, observe=False), pipeline, spec.bc_episodes, BC_SEED0
-    )
-    inputs = demo.inputs
+    make = partial(make_env, spec, observe=False)
     norm = vec_normalize(env)
-    if norm is not None:
-        norm.obs_rms.update(inputs.astype("float64"))
-        inputs = ObsNormalisation.from_vec_normalize(norm).apply(inputs)
-    fit = behaviour_clone(model, inputs, demo.actions, epochs=spec.bc_epochs, seed=spec.seed)
-    return fit | {"episodes": demo.episodes, "expert_success_rate": demo.successes / demo.episodes}
+    inputs, actions, rounds, student = [], [], [], None
+    for r in range(spec.dagger_rounds + 1):
+        seed0 = BC_SEED0 + r * spec.bc_episodes
+        demo = expert_demonstrations(
+            make, pipeline, spec.bc_episodes, seed0, spec.bc_expert, student
+        )
+        inputs.append(demo.inputs)
+        actions.append(demo.actions)
+        stats = None
+        if norm is not None:
+            norm.obs_rms.update(demo.inputs.astype("float64"))
+            stats = ObsNormalisation.from_vec_normalize(norm)
+        x = np.concatenate(inputs)
+        fit = behaviour_clone(
+            model,
+            x if stats is None else stats.apply(x),
+            np.concatenate(actions),
+            epochs=spec.bc_epochs,
+            seed=spec.seed + r,
+        )
+        rate = demo.successes / demo.episodes
+        driver = "expert" if student is None else "student"
+        rounds.append({"round": r, "driver": driver, "success_rate": rate} | fit)
+        student = partial(_student_action, model, stats)
+    return fit | {
+        "episodes": spec.bc_episodes,
+        "expert_success_rate": rounds[0]["success_rate"],
+        "env_steps": int(sum(len(x) for x in inputs)),
+        "rounds": rounds,
+    }
+
+
+def _student_action(model, stats: ObsNormalisation | None, x: np.ndarray) -> np.ndarray:
+    """The model's deterministic action for the un-normalised model input ``x``."""
+    x = x if stats is None else stats.apply(x)
+    action, _ = model.predict(x.reshape(model.observation_space.shape), deterministic=True)
+    return action
 
 
 def _learn(model, spec: RunSpec, run_dir: Path, progress: _Progress, progress_bar: bool) -> float:
@@ -1026,5 +1127,6 @@ def spec_options(spec: RunSpec) -> dict[str, Any]:
     default = asdict(RunSpec(env=spec.env, config=spec.config))
     keys = ("layouts", "episodes_per_layout", "shaping_weight", "shaping_anneal_steps")
     keys += ("shaping_gamma",)
-    keys += ("prev_action", "goal_bearing", "frame_stack", "normalize", "bc_episodes", "bc_epochs")
+    keys += ("prev_action", "goal_bearing", "lidar", "frame_stack", "normalize")
+    keys += ("bc_episodes", "bc_epochs", "bc_expert", "dagger_rounds", "batched_env")
     return {k: v for k, v in asdict(spec).items() if k in keys and v != default[k]}

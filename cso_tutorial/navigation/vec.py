@@ -26,7 +26,47 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper
 
-__all__ = ["GroupedSubprocVecEnv", "split_evenly"]
+__all__ = ["BatchedNavVecEnv", "GroupedSubprocVecEnv", "split_evenly"]
+
+
+class BatchedNavVecEnv(DummyVecEnv):
+    """A ``DummyVecEnv`` of :class:`~cso_tutorial.navigation.envs.ShortRangeNavEnv` s (behind any
+    gymnasium wrappers) whose physics and lidar are computed for all envs in one numpy pass.
+
+    Before the envs step one by one (SB3's own ``DummyVecEnv.step_wait``: wrappers, auto-reset,
+    infos), :func:`cso_tutorial.world.batch.drive` moves every robot and
+    :func:`cso_tutorial.world.batch.scan` reads every lidar, and each env is handed its result
+    (:meth:`~cso_tutorial.navigation.envs.ShortRangeNavBase.prefetch`) instead of stepping pymunk
+    and casting its own rays. Without contact the motion is pymunk's to rounding and the ranges are
+    the env's own; on contact the robot stops at its last free substep pose instead of sliding
+    (the episode ends there either way). ``benchmarks/bench_nav_train.py`` measures the speed.
+
+    Raises:
+        ValueError: An env that is not a ``ShortRangeNavEnv`` (the simplified env has no lidar).
+    """
+
+    def __init__(self, env_fns: list[Callable]) -> None:
+        super().__init__(env_fns)
+        from .envs import ShortRangeNavEnv
+
+        self.navs = [env.unwrapped for env in self.envs]
+        for nav in self.navs:
+            if not isinstance(nav, ShortRangeNavEnv):
+                raise ValueError(
+                    f"BatchedNavVecEnv batches ShortRangeNavEnv only, got {type(nav).__name__}"
+                )
+
+    def step_wait(self):
+        from ..world import batch
+        from .envs import denormalise_action
+
+        commands = np.array([denormalise_action(a) for a in self.actions])  # raises first
+        worlds = [nav.world for nav in self.navs]
+        results = batch.drive(worlds, commands[:, 0], commands[:, 1])
+        ranges = batch.scan(worlds)
+        for nav, result, row in zip(self.navs, results, ranges, strict=True):
+            nav.prefetch(result, row)
+        return super().step_wait()
 
 
 def split_evenly(n: int, parts: int) -> list[range]:
@@ -43,10 +83,11 @@ def split_evenly(n: int, parts: int) -> list[range]:
     return out
 
 
-def _worker(remote, parent_remote, fns_wrapper) -> None:
-    """One worker: a ``DummyVecEnv`` of its env functions, driven by commands on ``remote``."""
+def _worker(remote, parent_remote, fns_wrapper, batched: bool = False) -> None:
+    """One worker: a ``DummyVecEnv`` (or :class:`BatchedNavVecEnv`) of its env functions, driven
+    by commands on ``remote``."""
     parent_remote.close()
-    venv = DummyVecEnv(fns_wrapper.var)
+    venv = (BatchedNavVecEnv if batched else DummyVecEnv)(fns_wrapper.var)
     try:
         while True:
             cmd, data = remote.recv()
@@ -98,6 +139,7 @@ class GroupedSubprocVecEnv(VecEnv):
         env_fns: Sequence[Callable],
         n_workers: int = 2,
         start_method: str | None = None,
+        batched: bool = False,
     ) -> None:
         n = len(env_fns)
         if isinstance(n_workers, bool) or not isinstance(n_workers, int | np.integer):
@@ -114,7 +156,8 @@ class GroupedSubprocVecEnv(VecEnv):
         for sl in self.slices:
             remote, work_remote = ctx.Pipe()
             fns = CloudpickleWrapper([env_fns[i] for i in sl])
-            proc = ctx.Process(target=_worker, args=(work_remote, remote, fns), daemon=True)
+            args = (work_remote, remote, fns, bool(batched))
+            proc = ctx.Process(target=_worker, args=args, daemon=True)
             proc.start()
             work_remote.close()
             self.remotes.append(remote)

@@ -1,16 +1,25 @@
-"""Behaviour-cloning warm start: fit the policy's mean action to the scripted gap follower.
+"""Behaviour-cloning warm start: fit the policy's mean action to a scripted expert.
 
-A sparse-reward agent starts by driving at random and rarely sees the goal. The scripted
-:class:`~cso_tutorial.navigation.baseline.GapFollower` already reaches many goals, so before RL the
-study (``RunSpec(bc_episodes=N)``, ``study --bc-episodes N``) can:
+A sparse-reward agent starts by driving at random and rarely sees the goal. A scripted expert
+already reaches many goals, so before RL the study (``RunSpec(bc_episodes=N)``,
+``study --bc-episodes N``) can:
 
-1. roll the gap follower for ``N`` seeded episodes in the run's own training env
-   (:func:`gap_follower_demonstrations`), recording at every step the input the model would have
+1. roll the expert for ``N`` seeded episodes in the run's own training env
+   (:func:`expert_demonstrations`), recording at every step the input the model would have
    seen there (the raw observation through the run's observation pipeline: options, frame
    stack; normalisation is applied by the caller, with statistics fitted on these inputs) and the
-   follower's action;
+   expert's action;
 2. fit the mean action of the SB3 policy to those actions by mean squared error for a few
    epochs with a fresh Adam optimiser (:func:`behaviour_clone`), then hand the model to RL.
+
+The expert (``bc_expert``, :data:`EXPERTS`) is the :class:`~cso_tutorial.navigation.baseline.
+GapFollower` (it sees what the policy sees), or the privileged :class:`~cso_tutorial.navigation.
+baseline.GeodesicExpert`, which plans on the map the policy never sees: a teacher-student setup
+(as in "Learning by Cheating", Chen et al. 2019). A student that only copies the expert's own
+states drifts off them and meets states it never saw labelled, so with ``dagger_rounds = R`` the
+study adds R rounds of DAgger (Ross, Gordon and Bagnell 2011): the student drives ``N`` new
+seeded episodes, the expert labels every state it visits (``student=`` of
+:func:`expert_demonstrations`), and the student is refitted on all the labels so far.
 
 Only the mean is fitted (PPO/A2C: the Gaussian's mean; SAC: the tanh-squashed mean): the policy's
 exploration noise and its value function or critics keep their initial values, so RL starts from
@@ -25,8 +34,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .baseline import GapFollower
+from .baseline import GapFollower, GeodesicExpert
 from .observations import previous_action
+
+#: The experts a warm start can imitate: the gap follower, or the privileged geodesic teacher.
+EXPERTS = ("gap", "geodesic")
 
 #: Mini-batch size and learning rate of the fit.
 BC_BATCH = 256
@@ -50,35 +62,60 @@ class Demonstrations:
     successes: int
 
 
-def gap_follower_demonstrations(
-    make_env: Callable, pipeline, episodes: int, seed0: int
-) -> Demonstrations:
-    """Roll :class:`GapFollower` for ``episodes`` episodes (seeds ``seed0, seed0 + 1, ...``).
-
-    Args:
-        make_env: Builds the raw env (the observation the follower reads).
-        pipeline: A :class:`~cso_tutorial.navigation.policy.LoadedPolicy` of the model to train,
-            without normalisation: its ``model_input`` gives the model's input for a raw
-            observation; its ``last_action`` is set to the follower's action after every step,
-            so a previous-action entry shows what the follower did.
-        episodes: Episodes to roll (>= 1).
-        seed0: Seed of the first episode.
+def make_expert(name: str, env):
+    """The expert ``name`` (:data:`EXPERTS`) for ``env`` (the geodesic one reads its map).
 
     Raises:
-        ValueError: ``episodes < 1``.
+        ValueError: An unknown name.
+    """
+    if name not in EXPERTS:
+        raise ValueError(f"bc_expert must be one of {EXPERTS}, got {name!r}")
+    return GapFollower() if name == "gap" else GeodesicExpert(env)
+
+
+def expert_demonstrations(
+    make_env: Callable,
+    pipeline,
+    episodes: int,
+    seed0: int,
+    expert: str = "gap",
+    student: Callable[[np.ndarray], np.ndarray] | None = None,
+) -> Demonstrations:
+    """Roll ``episodes`` episodes (seeds ``seed0, seed0 + 1, ...``) and label every step with the
+    expert's action.
+
+    Args:
+        make_env: Builds the raw env (the observation the expert reads).
+        pipeline: A :class:`~cso_tutorial.navigation.policy.LoadedPolicy` of the model to train,
+            without normalisation: its ``model_input`` gives the model's input for a raw
+            observation; its ``last_action`` is set to the executed action after every step, so
+            a previous-action entry shows what was done.
+        episodes: Episodes to roll (>= 1).
+        seed0: Seed of the first episode.
+        expert: A name of :data:`EXPERTS`.
+        student: None (the expert drives), or a function from a model input to the action the
+            student takes there (DAgger: the student drives, the expert only labels; the
+            expert still sees every state, so its own memory, the follower's turning side,
+            follows the episode). ``successes`` then counts the student's.
+
+    Raises:
+        ValueError: ``episodes < 1`` or an unknown expert.
     """
     if int(episodes) < 1:
         raise ValueError(f"bc_episodes must be >= 1, got {episodes}")
-    env, expert = make_env(), GapFollower()
+    env = make_env()
+    teacher = make_expert(expert, env)
     inputs, actions, successes = [], [], 0
     for k in range(int(episodes)):
         obs, _ = env.reset(seed=int(seed0) + k)
-        expert.reset()
+        teacher.reset()
         pipeline.reset()
         while True:
-            action, _ = expert.predict(obs)
-            inputs.append(np.asarray(pipeline.model_input(obs), dtype=np.float32).ravel())
-            actions.append(np.asarray(action, dtype=np.float32))
+            label, _ = teacher.predict(obs)
+            x = np.asarray(pipeline.model_input(obs), dtype=np.float32).ravel()
+            inputs.append(x)
+            actions.append(np.asarray(label, dtype=np.float32))
+            action = label if student is None else student(x)
             obs, _, terminated, truncated, info = env.step(action)
             pipeline.last_action = previous_action(action)
             if terminated or truncated:
@@ -86,6 +123,13 @@ def gap_follower_demonstrations(
                 break
     env.close()
     return Demonstrations(np.stack(inputs), np.stack(actions), int(episodes), successes)
+
+
+def gap_follower_demonstrations(
+    make_env: Callable, pipeline, episodes: int, seed0: int
+) -> Demonstrations:
+    """:func:`expert_demonstrations` of the :class:`GapFollower`, which drives."""
+    return expert_demonstrations(make_env, pipeline, episodes, seed0, expert="gap")
 
 
 def _is_sac(model) -> bool:

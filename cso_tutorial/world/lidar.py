@@ -80,6 +80,35 @@ def _uniform_step(directions: np.ndarray) -> float | None:
     return step if step > 0 and np.abs(d - step).max() < 1e-9 else None
 
 
+def beam_pairs(
+    rel: np.ndarray, lo: np.ndarray, hi: np.ndarray, step: float, beams: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """The (box, beam) pairs whose beam lies within a box's angular interval, plus one beam on
+    each side for rounding.
+
+    Args:
+        rel: ``(M,)`` angle of each box centre past the first beam, radians in ``[0, 2 pi)``.
+        lo, hi: ``(M,)`` the box's angular interval around its centre (``lo <= 0 <= hi``).
+        step: Spacing of the evenly spaced beams, radians.
+        beams: Number of beams.
+
+    Returns:
+        ``(box, beam)`` index arrays of equal length.
+    """
+    boxes, k_lo, k_hi = [], [], []
+    for shift in (0.0, -2 * np.pi, 2 * np.pi):  # the interval may wrap past either end
+        klo = np.maximum(np.ceil((rel + shift + lo) / step).astype(np.int64) - 1, 0)
+        khi = np.minimum(np.floor((rel + shift + hi) / step).astype(np.int64) + 1, beams - 1)
+        keep = khi >= klo
+        boxes.append(np.flatnonzero(keep))
+        k_lo.append(klo[keep])
+        k_hi.append(khi[keep])
+    box, klo, khi = np.concatenate(boxes), np.concatenate(k_lo), np.concatenate(k_hi)
+    width = khi - klo + 1
+    start = np.cumsum(width) - width
+    return np.repeat(box, width), np.repeat(klo - start, width) + np.arange(int(width.sum()))
+
+
 class RayCaster:
     """Casts many rays at once against static boxes ``(xmin, ymin, xmax, ymax)`` and circles."""
 
@@ -112,19 +141,7 @@ class RayCaster:
         inside = (x0 <= x) & (x <= x1) & (y0 <= y) & (y <= y1)
         lo[inside], hi[inside] = -np.pi, np.pi
         rel = (cen - directions[0]) % (2 * np.pi)
-        boxes, k_lo, k_hi = [], [], []
-        for shift in (0.0, -2 * np.pi, 2 * np.pi):  # the interval may wrap past either end
-            klo = np.maximum(np.ceil((rel + shift + lo) / step).astype(np.int64) - 1, 0)
-            khi = np.minimum(np.floor((rel + shift + hi) / step).astype(np.int64) + 1, b - 1)
-            keep = khi >= klo
-            boxes.append(np.flatnonzero(keep))
-            k_lo.append(klo[keep])
-            k_hi.append(khi[keep])
-        box, klo, khi = np.concatenate(boxes), np.concatenate(k_lo), np.concatenate(k_hi)
-        width = khi - klo + 1
-        start = np.cumsum(width) - width
-        pair_box = np.repeat(box, width)
-        beam = np.repeat(klo - start, width) + np.arange(int(width.sum()))
+        pair_box, beam = beam_pairs(rel, lo, hi, step, b)
         ix, iy = inv_x[beam], inv_y[beam]
         t = _slab(
             (x0[pair_box] - x) * ix,

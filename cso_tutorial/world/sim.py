@@ -199,6 +199,19 @@ class World:
             )
         return self.pose
 
+    def place(self, pose: tuple[float, float, float]) -> None:
+        """Move the robot to ``pose`` (``theta`` unwrapped is fine) without any check, at rest.
+
+        The batched fast path (:func:`cso_tutorial.world.batch.drive`) moves the robot this
+        way after computing the step itself; :meth:`reset` is the checked way to put it down.
+        """
+        x, y, th = (float(p) for p in pose)
+        self.body.position = (x, y)
+        self.body.angle = th
+        self.body.velocity = (0.0, 0.0)
+        self.body.angular_velocity = 0.0
+        self.space.reindex_shapes_for_body(self.body)
+
     def clip_command(self, v: float, w: float) -> tuple[float, float]:
         """Clip ``(v, w)`` to the robot's limits ``[v_min, v_max]`` m/s and ``[-w_max, w_max]``."""
         r = self.robot
