@@ -144,6 +144,8 @@ def test_bad_option_values_raise_naming_the_field(kwargs, match):
 def test_sac_is_a_study_configuration_beside_the_papers_ones():
     algo, kwargs = ALGO_CONFIGS["sac"]
     assert algo == "SAC" and kwargs["ent_coef"] == "auto" and kwargs["gradient_steps"] == -1
+    algo, batched = ALGO_CONFIGS["sac_batched"]  # the same, 4 gradient steps per vector step
+    assert algo == "SAC" and batched == kwargs | {"gradient_steps": 4}
     assert "sac" not in CONFIGS  # CONFIGS stays the paper's PPO/A2C comparison (notebook 11)
     assert set(CONFIGS) < set(ALGO_CONFIGS)
 

@@ -40,6 +40,8 @@ A2C comparison; :data:`ALGO_CONFIGS` holds both):
   one gradient step per env step whatever ``n_envs`` (``gradient_steps=-1``), batch 256,
   automatic entropy tuning; SB3's [256, 256] networks. The replay buffer is checkpointed beside
   the model as a plain ``.npz`` (no pickle), so a resumed SAC run keeps its experience.
+* ``sac_batched``: the same with 4 gradient steps per vectorised step (a quarter per env step
+  with 16 envs), so a million env steps fit the time a PPO run of them takes.
 
 Options (:class:`RunSpec` fields, ``study`` flags; all off by default, which is the study as it
 was, bit for bit):
@@ -174,6 +176,21 @@ OFF_POLICY_CONFIGS: dict[str, tuple[str, dict[str, Any]]] = {
             "gamma": 0.99,
             "train_freq": 1,
             "gradient_steps": -1,
+            "ent_coef": "auto",
+        },
+    ),
+    # SB3 counts train_freq in vectorised steps: with 16 envs, 4 gradient steps per 16 env steps
+    "sac_batched": (
+        "SAC",
+        {
+            "learning_rate": 3e-4,
+            "buffer_size": 300_000,
+            "learning_starts": 10_000,
+            "batch_size": 256,
+            "tau": 0.005,
+            "gamma": 0.99,
+            "train_freq": 1,
+            "gradient_steps": 4,
             "ent_coef": "auto",
         },
     ),

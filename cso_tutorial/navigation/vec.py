@@ -26,6 +26,9 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper
 
+from ..world import batch
+from .envs import ShortRangeNavEnv, denormalise_action
+
 __all__ = ["BatchedNavVecEnv", "GroupedSubprocVecEnv", "split_evenly"]
 
 
@@ -47,8 +50,6 @@ class BatchedNavVecEnv(DummyVecEnv):
 
     def __init__(self, env_fns: list[Callable]) -> None:
         super().__init__(env_fns)
-        from .envs import ShortRangeNavEnv
-
         self.navs = [env.unwrapped for env in self.envs]
         for nav in self.navs:
             if not isinstance(nav, ShortRangeNavEnv):
@@ -57,9 +58,6 @@ class BatchedNavVecEnv(DummyVecEnv):
                 )
 
     def step_wait(self):
-        from ..world import batch
-        from .envs import denormalise_action
-
         commands = np.array([denormalise_action(a) for a in self.actions])  # raises first
         worlds = [nav.world for nav in self.navs]
         results = batch.drive(worlds, commands[:, 0], commands[:, 1])

@@ -14,7 +14,12 @@ same for a list of worlds at once:
   pose is pymunk's to rounding (``tests/test_world_batch.py`` checks 1e-9 m). With contact it
   differs on purpose: pymunk's solver would push the robot along the wall, here the robot stops at
   its last free substep pose, and ``collided`` is True. The navigation envs end the episode on
-  any contact, so the pose after it is never driven from.
+  any contact, so the pose after it is never driven from. One trace of a contact does carry
+  over: pymunk keeps the contact of the last substep until its next step, even across a
+  ``reset`` in the same world, and ``World.step`` then lets the command act from the second
+  substep only; :func:`drive` reproduces that latency, but not the contact impulse pymunk still
+  applies in that substep, so the first step of an episode after one that ended in contact in the
+  same world differs from pymunk's by millimetres.
 * :func:`scan` casts every world's lidar with the beam-box pairs that can hit (the sparse slab
   test of :class:`~cso_tutorial.world.lidar.RayCaster`, for all worlds together) and the circles
   densely; the ranges equal each world's own ``scan().ranges`` (noise-free lidars only).
