@@ -102,6 +102,21 @@ from .policy import (
 )
 from .warmstart import EXPERTS
 
+#: The many-env PPO settings of the protocol runs (``ppo_batched``; ``ppo_wide`` builds on them).
+_PPO_BATCHED = {"n_steps": 512, "batch_size": 1024, "learning_rate": "linear:3e-4"}
+#: SAC's settings (``sac``; ``sac_batched`` changes only the gradient steps).
+_SAC = {
+    "learning_rate": 3e-4,
+    "buffer_size": 300_000,
+    "learning_starts": 10_000,
+    "batch_size": 256,
+    "tau": 0.005,
+    "gamma": 0.99,
+    "train_freq": 1,
+    "gradient_steps": -1,
+    "ent_coef": "auto",
+}
+
 #: SB3 class name and keyword arguments of each configuration of the paper's comparison.
 CONFIGS: dict[str, tuple[str, dict[str, Any]]] = {
     "ppo_table1": (
@@ -119,20 +134,12 @@ CONFIGS: dict[str, tuple[str, dict[str, Any]]] = {
     ),
     "ppo_default": ("PPO", {}),
     "ppo_anneal": ("PPO", {"learning_rate": "linear:3e-4"}),
-    "ppo_batched": (
-        "PPO",
-        {"n_steps": 512, "batch_size": 1024, "learning_rate": "linear:3e-4"},
-    ),
+    "ppo_batched": ("PPO", _PPO_BATCHED),
     # ppo_batched with SB3's SAC-sized [256, 256] networks and an initial action std of
     # exp(-1) = 0.37 instead of 1: a warm-started mean is not drowned in exploration noise
     "ppo_wide": (
         "PPO",
-        {
-            "n_steps": 512,
-            "batch_size": 1024,
-            "learning_rate": "linear:3e-4",
-            "policy_kwargs": {"net_arch": [256, 256], "log_std_init": -1.0},
-        },
+        _PPO_BATCHED | {"policy_kwargs": {"net_arch": [256, 256], "log_std_init": -1.0}},
     ),
     "a2c_default": ("A2C", {}),
     "a2c_batched": (
@@ -165,35 +172,9 @@ CONFIGS: dict[str, tuple[str, dict[str, Any]]] = {
 DEFAULT_CONFIGS = tuple(c for c in CONFIGS if c not in ("ppo_batched", "ppo_wide", "a2c_batched"))
 #: Off-policy configurations (see the module text), kept apart from the paper's PPO/A2C ones.
 OFF_POLICY_CONFIGS: dict[str, tuple[str, dict[str, Any]]] = {
-    "sac": (
-        "SAC",
-        {
-            "learning_rate": 3e-4,
-            "buffer_size": 300_000,
-            "learning_starts": 10_000,
-            "batch_size": 256,
-            "tau": 0.005,
-            "gamma": 0.99,
-            "train_freq": 1,
-            "gradient_steps": -1,
-            "ent_coef": "auto",
-        },
-    ),
+    "sac": ("SAC", _SAC),
     # SB3 counts train_freq in vectorised steps: with 16 envs, 4 gradient steps per 16 env steps
-    "sac_batched": (
-        "SAC",
-        {
-            "learning_rate": 3e-4,
-            "buffer_size": 300_000,
-            "learning_starts": 10_000,
-            "batch_size": 256,
-            "tau": 0.005,
-            "gamma": 0.99,
-            "train_freq": 1,
-            "gradient_steps": 4,
-            "ent_coef": "auto",
-        },
-    ),
+    "sac_batched": ("SAC", _SAC | {"gradient_steps": 4}),
 }
 #: Every configuration the study trains.
 ALGO_CONFIGS: dict[str, tuple[str, dict[str, Any]]] = CONFIGS | OFF_POLICY_CONFIGS
