@@ -3,8 +3,9 @@
 Prints, for ``cso_tutorial/ShortRangeNav-v0`` and ``cso_tutorial/ShortRangeNavSimple-v0`` made with
 ``gymnasium.make`` (so with gymnasium's default wrappers), the steps per second of random actions
 (resets included, the lazily built layout pool warmed up first), the mean cost of a reset, and the
-ratio against gymnasium's ``Pendulum-v1`` stepped the same way in the same process.
-Single-threaded (numpy on one core).
+ratio against gymnasium's ``Pendulum-v1`` stepped the same way in the same process; then the
+complex env with the map guide (``guide="map"``: lidar marking, Fast Marching replans, the
+waypoint) and its ratio against the same env without it. Single-threaded (numpy on one core).
 
     python benchmarks/bench_nav.py [--steps N]
 """
@@ -44,8 +45,11 @@ def main() -> None:
     pendulum = gym.make("Pendulum-v1")
     ref, _ = steps_per_second(pendulum, args.steps)
     print(f"Pendulum-v1:              {ref:9.0f} steps/s")
-    for env_id in nav.ENV_IDS.values():
-        env = gym.make(env_id)
+    variants = [(env_id, {}) for env_id in nav.ENV_IDS.values()]
+    variants.append((nav.ENV_IDS["complex"], {"guide": "map"}))
+    plain = {}
+    for env_id, kwargs in variants:
+        env = gym.make(env_id, **kwargs)
         t0 = time.perf_counter()
         n = getattr(env.unwrapped, "n_layouts", 1)
         for s in range(8 * n):  # builds every layout of the pool once
@@ -56,10 +60,13 @@ def main() -> None:
             env.reset()
         reset_us = (time.perf_counter() - t0) * 1e3
         sps, episodes = steps_per_second(env, args.steps)
+        name = env_id + "".join(f" {k}={v}" for k, v in kwargs.items())
+        extra = f"  ratio vs without {sps / plain[env_id]:.3f}" if kwargs else ""
+        plain.setdefault(env_id, sps)
         print(
-            f"{env_id:33s} {sps:9.0f} steps/s  ratio vs Pendulum-v1 {sps / ref:.3f}  "
+            f"{name:33s} {sps:9.0f} steps/s  ratio vs Pendulum-v1 {sps / ref:.3f}  "
             f"reset {reset_us:.0f} us  ({episodes} episodes in {args.steps} steps, pool of "
-            f"{n} layouts warmed in {warm:.2f} s)"
+            f"{n} layouts warmed in {warm:.2f} s){extra}"
         )
         env.close()
 

@@ -15,6 +15,8 @@ steps actually trained.
 
 ``--batched-env both`` also measures each setting with the physics and lidar of all envs of a
 process computed in one numpy pass (:class:`~cso_tutorial.navigation.vec.BatchedNavVecEnv`).
+``--guide both`` measures each setting without and with the map guide (``guide="map"``: the
+lidar marking, Fast Marching replans and the waypoint of :mod:`~cso_tutorial.navigation.guide`).
 
 Prints one row per (env workers, batched or not, env count) and the speed-up over the first.
 ``--layouts procedural`` with ``--episodes-per-layout``, ``--shaping-weight`` and
@@ -24,7 +26,7 @@ otherwise idle machine:
 
     python benchmarks/bench_nav_train.py [--timesteps 20000] [--n-envs 1 8 16]
         [--env-workers 1 2] [--env complex] [--config ppo_default] [--n-steps N]
-        [--batched-env off|on|both]
+        [--batched-env off|on|both] [--guide none|map|both]
         [--layouts procedural --episodes-per-layout 16 --shaping-weight 1 --curriculum success]
 """
 
@@ -84,8 +86,10 @@ def main() -> None:
     parser.add_argument("--shaping-weight", type=float, default=0.0)
     parser.add_argument("--curriculum", choices=("steps", "success"), default=None)
     parser.add_argument("--batched-env", choices=("off", "on", "both"), default="off")
+    parser.add_argument("--guide", choices=("none", "map", "both"), default="none")
     args = parser.parse_args()
     batched = {"off": [False], "on": [True], "both": [False, True]}[args.batched_env]
+    guides = {"none": ["none"], "map": ["map"], "both": ["none", "map"]}[args.guide]
     options = {
         "layouts": args.layouts,
         "episodes_per_layout": args.episodes_per_layout,
@@ -100,28 +104,33 @@ def main() -> None:
         f"options {options}; load average {os.getloadavg()[0]:.2f} before"
     )
     rates = []
-    for workers in args.env_workers:
-        for fast in batched:
-            for n in args.n_envs:
-                if workers > n:
-                    continue
-                steps, wall, total = rate(
-                    args.env,
-                    args.config,
-                    n,
-                    args.timesteps,
-                    args.n_steps,
-                    env_workers=workers,
-                    batched_env=fast,
-                    **options,
-                )
-                rates.append(steps / wall)
-                print(
-                    f"{workers} env worker(s), {'batched' if fast else 'per env':7s}, {n:3d} "
-                    f"envs: {steps:7d} steps in {wall:7.1f} s of training ({total:.1f} s with "
-                    f"setup and evaluation) = {rates[-1]:8.0f} steps/s, "
-                    f"x{rates[-1] / rates[0]:.2f} the first row's rate"
-                )
+    settings = [
+        (workers, fast, guide, n)
+        for workers in args.env_workers
+        for fast in batched
+        for guide in guides
+        for n in args.n_envs
+        if workers <= n
+    ]
+    for workers, fast, guide, n in settings:
+        steps, wall, total = rate(
+            args.env,
+            args.config,
+            n,
+            args.timesteps,
+            args.n_steps,
+            env_workers=workers,
+            batched_env=fast,
+            guide=guide,
+            **options,
+        )
+        rates.append(steps / wall)
+        print(
+            f"{workers} env worker(s), {'batched' if fast else 'per env':7s}, guide {guide:4s}, "
+            f"{n:3d} envs: {steps:7d} steps in {wall:7.1f} s of training ({total:.1f} s with "
+            f"setup and evaluation) = {rates[-1]:8.0f} steps/s, "
+            f"x{rates[-1] / rates[0]:.2f} the first row's rate"
+        )
 
 
 if __name__ == "__main__":

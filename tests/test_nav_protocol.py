@@ -12,6 +12,7 @@ from scipy import stats
 
 from cso_tutorial.evaluation.nav_protocol import (
     PROTOCOL_COLUMNS,
+    SCRIPTED,
     configuration_of,
     protocol_rows,
     protocol_table,
@@ -88,10 +89,14 @@ def study(tmp_path):
     return tmp_path, base
 
 
+def _rows(path):
+    return list(csv.DictReader(path.open()))
+
+
 def test_a_configuration_pools_its_seeds_with_the_validated_checkpoint(study):
     folder, base = study
-    rows = {r["configuration"]: r for r in protocol_rows(folder, list(csv.DictReader(base.open())))}
-    assert set(rows) == {"complex_sparse_ppo_procedural", "complex_shaped_ppo"}
+    rows = {r["configuration"]: r for r in protocol_rows(folder, _rows(base))}
+    assert set(rows) == {SCRIPTED[0], "complex_sparse_ppo_procedural", "complex_shaped_ppo"}
     r = rows["complex_sparse_ppo_procedural"]
     assert r["seeds"] == 3 and r["layouts"] == "test split"
     assert r["chosen"] == "best_model.zip model.zip"
@@ -107,6 +112,30 @@ def test_a_configuration_pools_its_seeds_with_the_validated_checkpoint(study):
     assert fixed["layouts"] == "held-out pool" and fixed["success"] == 0.0  # unseen layouts
     assert math.isnan(fixed["success_low"]) and math.isnan(fixed["vs_gap_follower"])
     assert list(r) == list(PROTOCOL_COLUMNS)
+    assert math.isnan(r["vs_guided_follower"]) and r["verdict_guided"] == ""  # no guided file
+    scripted = rows[SCRIPTED[0]]  # the follower's own row: its episodes, nothing trained
+    assert scripted["seeds"] == 0 and scripted["success"] == 0.25 and scripted["collision"] == 0.75
+    assert scripted["path_ratio"] == 2.0 and list(scripted) == list(PROTOCOL_COLUMNS)
+
+
+def test_the_guided_follower_is_a_second_paired_reference(study, tmp_path):
+    folder, base = study
+    guided = tmp_path / "baseline_mapguide_test_episodes.csv"
+    _episodes(guided, [True, True, True, False])
+    rows = {r["configuration"]: r for r in protocol_rows(folder, _rows(base), _rows(guided))}
+    assert list(rows)[:2] == list(SCRIPTED)  # the scripted rows open the table
+    r = rows["complex_sparse_ppo_procedural"]
+    # seeds' mean success (1, 1, 2/3, 0) minus the guided follower's (1, 1, 1, 0)
+    assert r["vs_guided_follower"] == round((0 + 0 - 1 / 3 + 0) / 4, 4)
+    assert r["vs_guided_low"] <= r["vs_guided_follower"] <= r["vs_guided_high"]
+    assert r["vs_gap_follower"] == round((1 + 0 + 2 / 3 + 0) / 4, 4)  # unchanged
+    plain, with_map = rows[SCRIPTED[0]], rows[SCRIPTED[1]]
+    assert with_map["success"] == 0.75 and with_map["vs_gap_follower"] == 0.5  # (1, 0, 1, 0)
+    assert plain["vs_guided_follower"] == -0.5 and math.isnan(plain["vs_gap_follower"])
+    files = write_protocol(folder, base, guided)
+    table = files[1].read_text()
+    assert f"| {SCRIPTED[1]} | - | - | test split | 0.75 |" in table
+    assert table.splitlines()[0].count("|") == table.splitlines()[-1].count("|")
 
 
 def test_the_files_and_the_markdown_table(study):
@@ -118,7 +147,7 @@ def test_the_files_and_the_markdown_table(study):
     assert "| complex_shaped_ppo | 1 | 1000 | held-out pool | 0.00 |" in table
     assert protocol_table([]).count("\n") == 2
     with (folder / "protocol.csv").open() as f:
-        assert len(list(csv.DictReader(f))) == 2
+        assert len(list(csv.DictReader(f))) == 3  # the scripted follower's row and the two runs
 
 
 def test_seed_suffix_and_t_interval():

@@ -57,6 +57,7 @@ OPTIONS = {
     "prev_action": True,
     "goal_bearing": "cos_sin",
     "lidar": "log",
+    "guide": "map",
     "frame_stack": 3,
     "normalize": True,
     "bc_episodes": 20,
@@ -91,7 +92,7 @@ def test_every_option_together_round_trips_and_old_specs_still_load():
     assert RunSpec.from_json(json.loads(json.dumps(dataclasses.asdict(spec)))) == spec
     assert spec.name == (
         "complex_sparse_sac_curriculum-success_procedural-epl3_pbs0.5-anneal10000_prevact_cossin"
-        "_loglidar_stack3_vecnorm_bc20-e4-geo-dagger2_s0"
+        "_loglidar_mapguide_stack3_vecnorm_bc20-e4-geo-dagger2_s0"
     )
     # a spec.json written before the options existed: their defaults, the name it had
     old = {"env": "complex", "config": "ppo_anneal", "reward": "shaped", "seed": 0}
@@ -124,6 +125,8 @@ def test_every_option_together_round_trips_and_old_specs_still_load():
         ({"bc_epochs": 0}, "bc_epochs must be an int >= 1"),
         ({"lidar": "sqrt"}, r"lidar must be one of \('linear', 'log'\)"),
         ({"env": "simple", "lidar": "log"}, "lidar='log' applies to env='complex' only"),
+        ({"guide": "oracle"}, r"guide must be one of \('none', 'map'\), got 'oracle'"),
+        ({"env": "simple", "guide": "map"}, "guide='map' applies to env='complex' only"),
         ({"bc_episodes": 5, "bc_expert": "oracle"}, r"bc_expert must be one of \('gap', 'geo"),
         ({"bc_expert": "geodesic"}, "bc_expert and dagger_rounds need bc_episodes > 0"),
         ({"dagger_rounds": 2}, "bc_expert and dagger_rounds need bc_episodes > 0"),

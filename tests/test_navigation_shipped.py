@@ -27,8 +27,17 @@ from cso_tutorial.navigation.study import evaluate_model
 card = json.loads(open(sys.argv[2]).read())
 policy = load_policy(sys.argv[1])
 split = "test" if card["options"].get("layouts") == "procedural" else None
+# the env the model acts in: the loader reads it off the model's own card (the map guide or none)
+guide = policy.observation.env_kwargs.get("guide", "none")
+assert guide == card["options"].get("guide", "none")
 summary, _ = evaluate_model(
-    policy, card["env"], 20, card["reward"], deterministic=card["deterministic"], layout_split=split
+    policy,
+    card["env"],
+    20,
+    card["reward"],
+    deterministic=card["deterministic"],
+    layout_split=split,
+    guide=guide,
 )
 print(json.dumps(summary))
 """

@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 from ..files import atomic_savefig, atomic_write_text, check_output_dir
+from ..navigation.guide import GUIDES
 from ..navigation.observations import GOAL_BEARINGS, LIDAR_SCALES
 from ..navigation.study import (
     ALGO_CONFIGS,
@@ -61,6 +62,7 @@ OPTION_FLAGS = (
     ("prev_action", "--prev-action"),
     ("goal_bearing", "--goal-bearing"),
     ("lidar", "--lidar"),
+    ("guide", "--guide"),
     ("frame_stack", "--frame-stack"),
     ("normalize", "--normalize"),
     ("bc_episodes", "--bc-episodes"),
@@ -114,6 +116,7 @@ def study_specs(args: argparse.Namespace) -> list[RunSpec]:
                         prev_action=args.prev_action,
                         goal_bearing=args.goal_bearing,
                         lidar=args.lidar if complex_only else "linear",
+                        guide=args.guide if complex_only else "none",
                         frame_stack=args.frame_stack,
                         normalize=args.normalize,
                         bc_episodes=args.bc_episodes,
@@ -145,16 +148,24 @@ def write_study_commands(out: Path) -> Path:
 BASELINE_EPISODES = Path("data/results/navigation/baseline_test_episodes.csv")
 
 
+def guided_episodes_of(baseline: Path) -> Path:
+    """The guided gap follower's episode file beside ``baseline`` (``nav-baseline`` writes
+    ``<stem>_test_episodes.csv`` and ``<stem>_mapguide_test_episodes.csv``)."""
+    return baseline.with_name(baseline.name.replace("_test_episodes", "_mapguide_test_episodes"))
+
+
 def write_study_report(out: Path, baseline: Path | None = None) -> list[Path]:
     """``results.md``, ``protocol.{csv,md}`` (:mod:`~cso_tutorial.evaluation.nav_protocol`: the
     configurations over seeds, paired against the gap follower's episodes ``baseline``, default
-    :data:`BASELINE_EPISODES` when it exists), ``curves_<env>.png`` and ``commands.txt``, all from
-    the run folders."""
+    :data:`BASELINE_EPISODES` when it exists, and against the guided follower's episodes beside
+    it, :func:`guided_episodes_of`), ``curves_<env>.png`` and ``commands.txt``, all from the run
+    folders."""
     from ..evaluation.nav_protocol import write_protocol
     from ..navigation.report import eval_table, plot_curves
 
     files = [atomic_write_text(out / "results.md", eval_table(out))]
-    files += write_protocol(out, baseline if baseline is not None else BASELINE_EPISODES)
+    baseline = BASELINE_EPISODES if baseline is None else Path(baseline)
+    files += write_protocol(out, baseline, guided_episodes_of(baseline))
     for env in ENVS:
         if any(out.glob(f"{env}_*/curve.csv")):
             fig = plot_curves(out, env)
@@ -226,6 +237,7 @@ def baseline(args: argparse.Namespace) -> int:
                 ({"layout_seed": 0}, kind),
                 ({"layout_seed": 1000}, f"{kind}_heldout_layouts"),
                 ({"layout_split": "test"}, f"{kind}_test_split"),
+                ({"layout_split": "test", "guide": "map"}, f"{kind}_test_split_mapguide"),
             ]
         for kwargs, key in variants:
             env = gym.make(ENV_IDS[kind], **kwargs)
@@ -236,6 +248,10 @@ def baseline(args: argparse.Namespace) -> int:
                 episodes = path.with_name(path.stem + "_test_episodes.csv")
                 write_episodes(episodes, results)
                 out["test_split_episodes"] = episodes.name
+            if key == f"{kind}_test_split_mapguide":  # and the guided runs with these too
+                episodes = path.with_name(path.stem + "_mapguide_test_episodes.csv")
+                write_episodes(episodes, results)
+                out["test_split_mapguide_episodes"] = episodes.name
             s = out[key]
             print(
                 f"{key:24s} success {s['success_rate']:.2f} collision {s['collision_rate']:.2f} "
@@ -396,6 +412,13 @@ def _add_option_arguments(p: argparse.ArgumentParser) -> None:
         default="linear",
         help="complex env: lidar entries as the paper's range/10 or as ln(range), which "
         "spreads the near ranges that decide collisions",
+    )
+    p.add_argument(
+        "--guide",
+        choices=GUIDES,
+        default="none",
+        help="complex env: 'map' puts in the goal's place the waypoint that Fast Marching plans "
+        "on the robot's own lidar map (unseen space free): a global planner for the local policy",
     )
     p.add_argument(
         "--frame-stack",

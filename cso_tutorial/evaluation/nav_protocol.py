@@ -18,6 +18,13 @@ One protocol for every short-range navigation result (``study --report-only`` wr
   (:func:`~cso_tutorial.evaluation.stats.bootstrap_interval`); "better" or "worse" only when the
   interval excludes zero. It needs the follower's per-episode file of ``nav-baseline``
   (``baseline_test_episodes.csv``) and runs on procedural layouts.
+* **Against the guided gap follower**: the same paired difference to the gap follower acting in
+  the env with the map guide (``guide="map"``, :mod:`~cso_tutorial.navigation.guide`; its file
+  ``baseline_mapguide_test_episodes.csv``): the scripted reference for the runs that observe the
+  guide's waypoint.
+* **Scripted rows**: with those files the table opens with the two scripted controllers'
+  own rows (``scripted: gap follower``, ``scripted: gap follower + map guide``; no training,
+  so no seeds, steps or interval over seeds).
 * Success, collision, timeout and out-of-range rates are all shown; the path ratio is the path
   over (start distance - goal radius), over successful episodes.
 * **Experience**: ``steps`` counts the RL steps; ``warm_start_steps`` the env steps of a
@@ -62,8 +69,14 @@ PROTOCOL_COLUMNS = (
     "vs_low",
     "vs_high",
     "verdict",
+    "vs_guided_follower",
+    "vs_guided_low",
+    "vs_guided_high",
+    "verdict_guided",
     "chosen",
 )
+#: Names of the scripted rows (:func:`scripted_rows`).
+SCRIPTED = ("scripted: gap follower", "scripted: gap follower + map guide")
 _SEED = re.compile(r"_s(\d+)$")
 
 
@@ -140,13 +153,20 @@ def path_ratio_of(rows: list[dict]) -> float:
     return float(np.mean(r)) if r else float("nan")
 
 
-def protocol_rows(folder: str | Path, baseline_episodes: list[dict] | None = None) -> list[dict]:
-    """One row per configuration of the study ``folder`` (:data:`PROTOCOL_COLUMNS`).
+def protocol_rows(
+    folder: str | Path,
+    baseline_episodes: list[dict] | None = None,
+    guided_episodes: list[dict] | None = None,
+) -> list[dict]:
+    """One row per configuration of the study ``folder`` (:data:`PROTOCOL_COLUMNS`), after
+    the scripted rows of the baselines given (:func:`scripted_rows`).
 
     Args:
         folder: A study folder (``<run>/eval.json`` and ``spec.json`` per finished run).
         baseline_episodes: The gap follower's per-episode rows on the test split
             (``nav-baseline``'s ``baseline_test_episodes.csv``), or None.
+        guided_episodes: The same for the gap follower with the map guide
+            (``baseline_mapguide_test_episodes.csv``), or None.
     """
     groups: dict[str, list[dict]] = defaultdict(list)
     for path in sorted(Path(folder).glob("*/eval.json")):
@@ -154,10 +174,8 @@ def protocol_rows(folder: str | Path, baseline_episodes: list[dict] | None = Non
             continue
         rec = run_record(path.parent)
         groups[configuration_of(rec["run"])].append(rec)
-    base = None
-    if baseline_episodes:
-        base = {int(e["seed"]): float(_truth(e["success"])) for e in baseline_episodes}
-    out = []
+    base, guided = _successes(baseline_episodes), _successes(guided_episodes)
+    out = scripted_rows(baseline_episodes, guided_episodes)
     for config, recs in sorted(groups.items()):
         succ = [r["unseen"]["success_rate"] for r in recs]
         mean, lo, hi = t_interval(succ)
@@ -187,31 +205,93 @@ def protocol_rows(folder: str | Path, baseline_episodes: list[dict] | None = Non
             "vs_low": float("nan"),
             "vs_high": float("nan"),
             "verdict": "",
+            **_EMPTY_GUIDED,
             "chosen": " ".join(sorted({r["chosen"] for r in recs})),
         }
         eps = [r["episodes"] for r in recs]
         if all(e is not None for e in eps):
             row["path_ratio"] = round(path_ratio_of([e for rows in eps for e in rows]), 4)
-            if base is not None:
-                row.update(_against(eps, base))
+            row.update(_against(eps, base, _PLAIN_KEYS))
+            row.update(_against(eps, guided, _GUIDED_KEYS))
         out.append(row)
     return out
 
 
-def _against(eps: list[list[dict]], base: dict[int, float]) -> dict:
-    """Per test episode: success averaged over the seeds minus the baseline's; bootstrap."""
+#: The columns of the two paired comparisons (difference, interval ends, verdict).
+_PLAIN_KEYS = ("vs_gap_follower", "vs_low", "vs_high", "verdict")
+_GUIDED_KEYS = ("vs_guided_follower", "vs_guided_low", "vs_guided_high", "verdict_guided")
+_EMPTY_GUIDED = dict(zip(_GUIDED_KEYS, (float("nan"),) * 3 + ("",), strict=True))
+
+
+def _successes(episodes: list[dict] | None) -> dict[int, float] | None:
+    """``{seed: 1.0 or 0.0}`` of a baseline's episode rows (None without rows)."""
+    if not episodes:
+        return None
+    return {int(e["seed"]): float(_truth(e["success"])) for e in episodes}
+
+
+def scripted_rows(
+    baseline_episodes: list[dict] | None, guided_episodes: list[dict] | None
+) -> list[dict]:
+    """The rows of the scripted gap follower and of the gap follower with the map guide (each
+    when its episodes are given), in :data:`PROTOCOL_COLUMNS`, each paired against the other.
+
+    ``seeds``, ``steps`` and ``warm_start_steps`` are 0 (nothing is trained), the interval over
+    seeds is empty and the stochastic rate is the deterministic one (the controllers are).
+    """
+    named = [(SCRIPTED[0], baseline_episodes), (SCRIPTED[1], guided_episodes)]
+    base, guided = _successes(baseline_episodes), _successes(guided_episodes)
+    out = []
+    for name, eps in named:
+        if not eps:
+            continue
+        n = len(eps)
+
+        def rate(key, eps=eps, n=n):
+            return round(sum(_truth(e[key]) for e in eps) / n, 4)
+
+        row = dict.fromkeys(PROTOCOL_COLUMNS, float("nan"))
+        row |= {
+            "configuration": name,
+            "env": "complex",
+            "seeds": 0,
+            "steps": 0,
+            "warm_start_steps": 0,
+            "train_wall_s": 0.0,
+            "layouts": "test split",
+            "success": rate("success"),
+            "success_stochastic": rate("success"),
+            "collision": rate("collision"),
+            "timeout": rate("timeout"),
+            "out_of_range": rate("out_of_range"),
+            "path_ratio": round(path_ratio_of(eps), 4),
+            "episodes": n,
+            "verdict": "",
+            "verdict_guided": "",
+            "chosen": "",
+        }
+        if name == SCRIPTED[0]:
+            row.update(_against([eps], guided, _GUIDED_KEYS))
+        else:
+            row.update(_against([eps], base, _PLAIN_KEYS))
+        out.append(row)
+    return out
+
+
+def _against(eps: list[list[dict]], base: dict[int, float] | None, keys=_PLAIN_KEYS) -> dict:
+    """Per test episode: success averaged over the seeds minus the baseline's; bootstrap.
+    The result goes in ``keys`` (difference, interval ends, verdict); nothing without a
+    baseline or shared episodes."""
+    if base is None:
+        return {}
     per_seed = [{int(e["seed"]): float(_truth(e["success"])) for e in rows} for rows in eps]
     shared = sorted(set(base).intersection(*per_seed))
     if not shared:
         return {}
     diffs = [np.mean([s[k] for s in per_seed]) - base[k] for k in shared]
     m, lo, hi = bootstrap_interval(diffs)
-    return {
-        "vs_gap_follower": round(m, 4),
-        "vs_low": round(lo, 4),
-        "vs_high": round(hi, 4),
-        "verdict": verdict(lo, hi, lower_is_better=False),
-    }
+    values = (round(m, 4), round(lo, 4), round(hi, 4), verdict(lo, hi, lower_is_better=False))
+    return dict(zip(keys, values, strict=True))
 
 
 def _f(x, digits: int = 2) -> str:
@@ -226,8 +306,8 @@ def protocol_table(rows: list[dict]) -> str:
         "| configuration | seeds | steps (RL + warm start) | layouts "
         "| success (det.) [95 % CI over seeds] "
         "| success (stoch.) | collision | timeout | out of range | path ratio "
-        "| vs gap follower [95 % CI] | verdict |",
-        "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---|",
+        "| vs gap follower [95 % CI] | verdict | vs gap follower + map guide [95 % CI] | verdict |",
+        "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---|---:|---|",
     ]
     for r in rows:
         ci = (
@@ -235,29 +315,48 @@ def protocol_table(rows: list[dict]) -> str:
             if not math.isfinite(r["success_low"])
             else (f" [{_f(r['success_low'])}, {_f(r['success_high'])}]")
         )
-        vs = (
-            "-"
-            if not math.isfinite(r["vs_gap_follower"])
-            else (f"{r['vs_gap_follower']:+.2f} [{r['vs_low']:+.2f}, {r['vs_high']:+.2f}]")
-        )
+        vs = _paired(r, _PLAIN_KEYS)
+        vs_guided = _paired(r, _GUIDED_KEYS)
         warm = int(r.get("warm_start_steps", 0) or 0)
         steps = f"{r['steps']}" + (f" + {warm}" if warm else "")
+        seeds = r["seeds"] if r["seeds"] else "-"
+        if not r["seeds"]:
+            steps = "-"
         lines.append(
-            f"| {r['configuration']} | {r['seeds']} | {steps} | {r['layouts']} "
+            f"| {r['configuration']} | {seeds} | {steps} | {r['layouts']} "
             f"| {_f(r['success'])}{ci} | {_f(r['success_stochastic'])} | {_f(r['collision'])} "
             f"| {_f(r['timeout'])} | {_f(r['out_of_range'])} | {_f(r['path_ratio'])} | {vs} "
-            f"| {r['verdict'] or '-'} |"
+            f"| {r['verdict'] or '-'} | {vs_guided} | {r.get('verdict_guided') or '-'} |"
         )
     return "\n".join(lines) + "\n"
 
 
-def write_protocol(folder: str | Path, baseline_csv: str | Path | None = None) -> list[Path]:
-    """``protocol.csv`` and ``protocol.md`` in ``folder``; returns the files written."""
+def _paired(r: dict, keys: tuple[str, ...]) -> str:
+    """A paired difference and its interval as the table shows them (``-`` when missing)."""
+    m, lo, hi = (r.get(k, float("nan")) for k in keys[:3])
+    if not isinstance(m, float | int) or not math.isfinite(m):
+        return "-"
+    return f"{m:+.2f} [{lo:+.2f}, {hi:+.2f}]"
+
+
+def _read_optional(path: str | Path | None) -> list[dict] | None:
+    return read_csv(Path(path)) if path and Path(path).is_file() else None
+
+
+def write_protocol(
+    folder: str | Path,
+    baseline_csv: str | Path | None = None,
+    guided_csv: str | Path | None = None,
+) -> list[Path]:
+    """``protocol.csv`` and ``protocol.md`` in ``folder``; returns the files written.
+
+    ``baseline_csv`` and ``guided_csv``: the gap follower's test episodes without and with the
+    map guide (``nav-baseline``); each is skipped when missing.
+    """
     from ..files import atomic_open, atomic_write_text
 
     folder = Path(folder)
-    base = read_csv(Path(baseline_csv)) if baseline_csv and Path(baseline_csv).is_file() else None
-    rows = protocol_rows(folder, base)
+    rows = protocol_rows(folder, _read_optional(baseline_csv), _read_optional(guided_csv))
     with atomic_open(folder / "protocol.csv", newline="") as f:
         w = csv.DictWriter(f, fieldnames=PROTOCOL_COLUMNS)
         w.writeheader()

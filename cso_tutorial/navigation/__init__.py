@@ -5,8 +5,10 @@ lidar) and ``cso_tutorial/ShortRangeNavSimple-v0`` (empty room, goal only) with 
 
 Opt-in: procedural layout splits that cannot be memorised (:mod:`.layouts`,
 ``ShortRangeNavEnv(layout_split="train")``), potential-based shaping with the geodesic distance
-(:mod:`.shaping`, ``shaping_weight=``), and :func:`load_policy` (:mod:`.policy`), a trained model
-with its frame stack and normalisation that acts on the raw env's observations.
+(:mod:`.shaping`, ``shaping_weight=``), a global planner on the robot's own lidar map whose
+waypoint the observation shows in the goal's place (:mod:`.guide`, ``guide="map"``), and
+:func:`load_policy` (:mod:`.policy`), a trained model with its frame stack and normalisation that
+acts on the raw env's observations.
 
 The study (:mod:`.study`, ``python -m cso_tutorial study``) wires them in as options, with the
 observation options of :mod:`.observations` (previous action, goal bearing as cos/sin, log
@@ -28,6 +30,7 @@ from .envs import (
     normalise_command,
 )
 from .evaluate import EpisodeResult, evaluate, run_episode, summarise
+from .guide import GUIDES, MapGuide
 from .hospital import generate_hospital, nav_masks
 from .layouts import LAYOUT_SPLITS, reset_cost_ms, split_layout_seed, split_of_seed
 from .policy import LoadedPolicy, ObsNormalisation, load_policy, save_normalisation, save_policy
@@ -42,12 +45,14 @@ __all__ = [
     "COLLISION_RANGE",
     "ENV_IDS",
     "GOAL_RADIUS",
+    "GUIDES",
     "LAYOUT_SPLITS",
     "EpisodeResult",
     "GapFollower",
     "GeodesicExpert",
     "GeodesicPotential",
     "LoadedPolicy",
+    "MapGuide",
     "ObsNormalisation",
     "Outcome",
     "PotentialShaping",

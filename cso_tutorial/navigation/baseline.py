@@ -23,6 +23,7 @@ import numpy as np
 
 from ..world.robots import PIONEER_3AT, PIONEER_LIDAR
 from .envs import R_SCALE, normalise_command
+from .guide import descend
 
 
 class GapFollower:
@@ -110,10 +111,6 @@ class GapFollower:
         return normalise_command(v, w), None
 
 
-#: The 8 neighbours of a block, for the descent of the geodesic field.
-_NEIGHBOURS = ((-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1))
-
-
 class GeodesicExpert:
     """A privileged teacher: the gap follower steering at a point of the geodesic path.
 
@@ -167,25 +164,13 @@ class GeodesicExpert:
     def steering_point(self, x: float, y: float) -> tuple[float, float]:
         """The point ``carrot`` metres along the geodesic descent from ``(x, y)``, or the goal."""
         potential = self.field()
-        dist, size = potential.distance, potential.block
-        (ox, oy), (h, w) = potential.plan.origin, potential.distance.shape
-        i = min(max(int((y - oy) / size), 0), h - 1)
-        j = min(max(int((x - ox) / size), 0), w - 1)
         goal = self.env.goal
         if math.hypot(goal[0] - x, goal[1] - y) <= self.carrot:
             return goal
-        while True:
-            best, value = None, dist[i, j]
-            for di, dj in _NEIGHBOURS:
-                a, b = i + di, j + dj
-                if 0 <= a < h and 0 <= b < w and dist[a, b] < value:
-                    best, value = (a, b), dist[a, b]
-            if best is None:  # the goal's block
-                return goal
-            i, j = best
-            px, py = ox + (j + 0.5) * size, oy + (i + 0.5) * size
-            if math.hypot(px - x, py - y) >= self.carrot:
-                return px, py
+        point = descend(
+            potential.distance, potential.plan.origin, potential.block, x, y, self.carrot
+        )
+        return goal if point is None else point
 
     def command(self, obs: np.ndarray) -> tuple[float, float]:
         """``(v, w)`` in m/s and rad/s: the follower's command toward :meth:`steering_point`."""

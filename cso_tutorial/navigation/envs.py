@@ -19,13 +19,16 @@ Speed: the layouts are a fixed pool generated lazily (once per process, cached) 
 one :class:`~cso_tutorial.world.World` per layout, so ``reset`` only samples poses and moves the
 robot. ``benchmarks/bench_nav.py`` prints steps per second.
 
-Two opt-in options, off by default (today's behaviour, bit for bit):
+Opt-in options, off by default (today's behaviour, bit for bit):
 
 * ``layout_split="train"`` (or ``"validation"``, ``"test"``): procedural layouts from the
   disjoint seed ranges of :mod:`~cso_tutorial.navigation.layouts` instead of the fixed pool, which
   a policy can memorise; generated when an episode first needs them, a few kept per env.
 * ``shaping_weight > 0``: potential-based shaping of the sparse reward with minus the geodesic
   distance to the goal (:mod:`~cso_tutorial.navigation.shaping`), optionally annealed to zero.
+* ``guide="map"`` (complex env): the observation's goal distance and bearing are those of a
+  waypoint that Fast Marching plans on the robot's own lidar map
+  (:mod:`~cso_tutorial.navigation.guide`), the global planner in front of the paper's local one.
 """
 
 from __future__ import annotations
@@ -44,6 +47,7 @@ from gymnasium import spaces
 from ..world.floorplan import OCCUPIED, FloorPlan
 from ..world.robots import PIONEER_3AT, PIONEER_LIDAR
 from ..world.sim import World
+from .guide import MapGuide, check_guide
 from .hospital import PASS_CLEARANCE, NavMasks, generate_hospital, geodesic_from, nav_masks
 from .layouts import check_split, split_layout_seed, split_size
 from .shaping import EuclideanPotential, GeodesicPotential, PotentialShaping
@@ -300,6 +304,9 @@ class ShortRangeNavBase(gym.Env):
     def _draw_sensor(self, ax) -> None:
         """Draw what the sensor sees on ``ax`` (default: nothing)."""
 
+    def _draw_guide(self, ax) -> None:
+        """Draw the guide's map and waypoint on ``ax`` (default: nothing)."""
+
     def _make_potential(self, goal: tuple[float, float]):
         """The episode's shaping potential ``Phi(x, y)`` in metres (default: straight distance)."""
         return EuclideanPotential(goal)
@@ -482,13 +489,19 @@ class ShortRangeNavBase(gym.Env):
             "layout": self.layout_index,
         }
 
-    def _goal_observation(self, pose: tuple[float, float, float], size: int) -> np.ndarray:
-        """A float32 observation of ``size`` entries with the goal polar coordinates in 0 and 1.
+    def _goal_observation(
+        self,
+        pose: tuple[float, float, float],
+        size: int,
+        target: tuple[float, float] | None = None,
+    ) -> np.ndarray:
+        """A float32 observation of ``size`` entries with the polar coordinates of ``target``
+        (default: the goal) in 0 and 1.
 
         Every entry is inside the space by construction (r <= R_MAX, bearing in [-pi, pi)): no
         clip needed.
         """
-        r, bearing = goal_range_bearing(pose, self.goal)
+        r, bearing = goal_range_bearing(pose, self.goal if target is None else target)
         obs = np.empty(size, dtype=np.float32)
         obs[0] = r / R_SCALE
         obs[1] = max(bearing / math.pi, -1.0)
@@ -516,6 +529,7 @@ class ShortRangeNavBase(gym.Env):
         trail = np.asarray(self._trail)
         ax.plot(trail[:, 0], trail[:, 1], color="tab:blue", lw=1.0, zorder=4)
         self._draw_sensor(ax)
+        self._draw_guide(ax)
         draw_robot(ax, self.world.pose, self.world.robot)
         fig.canvas.draw()
         if self.render_mode == "human":
@@ -584,6 +598,11 @@ class ShortRangeNavEnv(ShortRangeNavBase):
     | 0     | goal distance r from the robot centre   | m, [0, 60]        | r / 10, [0, 6]       |
     | 1     | goal bearing theta, robot frame, CCW    | rad, [-pi, pi)    | theta / pi, [-1, 1]  |
     | 2..62 | lidar range k, beam at -90 + 3k degrees | m, [0.08, 10]     | range / 10, [0.008, 1] |
+
+    With ``guide="map"`` entries 0 and 1 are the distance and bearing of the guide's waypoint
+    instead of the goal's (:class:`~cso_tutorial.navigation.guide.MapGuide`: a point 0.8 m down
+    the path that Fast Marching plans on the cells the robot's own lidar has hit so far, unseen
+    space counted free; the goal itself within 0.8 m). The space is the same.
 
     ## Rewards
 
@@ -656,6 +675,8 @@ class ShortRangeNavEnv(ShortRangeNavBase):
       20-30 ms a new split layout costs).
     * ``shaping_weight``, ``shaping_gamma``, ``shaping_anneal_steps``: potential-based shaping
       (see Rewards; weight 0, the default, is off).
+    * ``guide``: ``"none"`` (the paper's observation) or ``"map"`` (see Observation Space);
+      ``self.guide`` is the :class:`~cso_tutorial.navigation.guide.MapGuide` (None without).
 
     ## Version History
 
@@ -692,6 +713,7 @@ class ShortRangeNavEnv(ShortRangeNavBase):
         shaping_weight: float = 0.0,
         shaping_gamma: float = 0.99,
         shaping_anneal_steps: int | None = None,
+        guide: str = "none",
     ) -> None:
         super().__init__(
             render_mode,
@@ -701,6 +723,8 @@ class ShortRangeNavEnv(ShortRangeNavBase):
             shaping_gamma=shaping_gamma,
             shaping_anneal_steps=shaping_anneal_steps,
         )
+        self.guide = MapGuide() if check_guide(guide) == "map" else None
+        self.waypoint: tuple[float, float] | None = None  # the guide's last waypoint
         self.layout_split = layout_split
         self.n_layouts = self._pool_size(n_layouts, layout_seed)
         if int(episodes_per_layout) < 1:
@@ -835,9 +859,17 @@ class ShortRangeNavEnv(ShortRangeNavBase):
             raise RuntimeError("call reset() before geodesic_potential()")
         return self._make_potential(self.goal)
 
+    def _begin(self, episode: Episode) -> None:
+        super()._begin(episode)
+        if self.guide is not None:
+            self.guide.reset(episode.pose, episode.goal)
+
     def _observe(self, pose: tuple[float, float, float]) -> np.ndarray:
-        """Goal polar coordinates and the lidar ranges (``self._ranges``) scaled by ``R_SCALE``."""
-        obs = self._goal_observation(pose, 2 + len(self._ranges))
+        """Goal (or, with the guide, waypoint) polar coordinates and the lidar ranges
+        (``self._ranges``) scaled by ``R_SCALE``."""
+        if self.guide is not None:
+            self.waypoint = self.guide.update(pose, self._ranges)
+        obs = self._goal_observation(pose, 2 + len(self._ranges), self.waypoint)
         obs[2:] = self._ranges / R_SCALE
         return obs
 
@@ -851,6 +883,20 @@ class ShortRangeNavEnv(ShortRangeNavBase):
         from ..viz.plots import draw_scan
 
         draw_scan(ax, self.world.scan())
+
+    def _draw_guide(self, ax) -> None:
+        """The cells the guide has marked (orange) and its waypoint (a purple cross)."""
+        guide = self.guide
+        if guide is None or self.waypoint is None:
+            return
+        i, j = np.nonzero(guide.hits)
+        if len(i):
+            xs, ys = (
+                guide.origin[0] + (j + 0.5) * guide.cell,
+                guide.origin[1] + (i + 0.5) * guide.cell,
+            )
+            ax.scatter(xs, ys, s=4, c="tab:orange", marker="s", zorder=3)
+        ax.plot(*self.waypoint, marker="x", color="tab:purple", ms=9, mew=2, zorder=6)
 
     def _sample_episode(self) -> Episode:
         """Layout, start pose and goal (see Starting State), drawn from ``self.np_random``.

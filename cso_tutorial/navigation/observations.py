@@ -17,6 +17,11 @@ in the complex env, 61 lidar ranges ``/ 10``. Three opt-in changes (off by defau
   walls 8 m away; on the log scale a 0.1 m change at 0.3 m moves the input as much as a 3 m
   change at 9 m. Complex env only (the simplified env has no lidar).
 
+One more option is not a transform but a property of the env the policy acts in: ``guide="map"``
+records that the model observes the waypoint of the env's map guide
+(:mod:`~cso_tutorial.navigation.guide`) in the goal's entries, so it must act in an env built with
+``guide="map"`` (:attr:`ObservationOptions.env_kwargs`).
+
 :meth:`ObservationOptions.transform` computes the new observation from the raw one and the
 previous action. :class:`NavObservation` applies it in training (a gymnasium wrapper);
 :class:`~cso_tutorial.navigation.policy.LoadedPolicy` applies the same function to the raw env's
@@ -33,6 +38,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+
+from .guide import check_guide
 
 #: Values of ``goal_bearing``: the paper's ``theta / pi``, or ``(cos theta, sin theta)``.
 GOAL_BEARINGS = ("angle", "cos_sin")
@@ -56,15 +63,18 @@ class ObservationOptions:
         prev_action: Append the previous executed action (2 entries).
         goal_bearing: ``"angle"`` (``theta / pi``, the paper's) or ``"cos_sin"`` (2 entries).
         lidar: ``"linear"`` (``range / 10``, the paper's) or ``"log"`` (``ln(range)``).
+        guide: ``"none"`` or ``"map"``: the env the model acts in (module text); no transform.
 
     Raises:
         ValueError: ``prev_action`` not a bool, ``goal_bearing`` not in :data:`GOAL_BEARINGS`,
-            or ``lidar`` not in :data:`LIDAR_SCALES`.
+            ``lidar`` not in :data:`LIDAR_SCALES`, or ``guide`` not in
+            :data:`~cso_tutorial.navigation.guide.GUIDES`.
     """
 
     prev_action: bool = False
     goal_bearing: str = "angle"
     lidar: str = "linear"
+    guide: str = "none"
 
     def __post_init__(self) -> None:
         if not isinstance(self.prev_action, bool):
@@ -75,10 +85,17 @@ class ObservationOptions:
             )
         if self.lidar not in LIDAR_SCALES:
             raise ValueError(f"lidar must be one of {LIDAR_SCALES}, got {self.lidar!r}")
+        check_guide(self.guide)
+
+    @property
+    def env_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments the env the model acts in needs (``{"guide": "map"}`` or ``{}``)."""
+        return {} if self.guide == "none" else {"guide": self.guide}
 
     @property
     def identity(self) -> bool:
-        """True when the options change nothing (the raw observation is used as it is)."""
+        """True when the options change nothing (the raw observation is used as it is; the
+        ``guide`` is the env's, not a transform)."""
         return not self.prev_action and self.goal_bearing == "angle" and self.lidar == "linear"
 
     def size(self, raw_size: int) -> int:
@@ -123,24 +140,32 @@ class ObservationOptions:
         return spaces.Box(low, high, dtype=np.float32)
 
     def to_dict(self) -> dict[str, Any]:
-        """The options as the card stores them (``lidar`` only when not linear, so the cards of
-        models trained before the option existed read the same)."""
+        """The options as the card stores them (``lidar`` and ``guide`` only when not the
+        default, so the cards of models trained before the options existed read the same)."""
         data = {"prev_action": self.prev_action, "goal_bearing": self.goal_bearing}
         if self.lidar != "linear":
             data["lidar"] = self.lidar
+        if self.guide != "none":
+            data["guide"] = self.guide
         return data
 
     @classmethod
     def from_dict(cls, data: Any, where: str = "observation") -> ObservationOptions:
         """Options from :meth:`to_dict`'s form; ValueError naming ``where`` otherwise."""
-        if not isinstance(data, dict) or set(data) - {"prev_action", "goal_bearing", "lidar"}:
+        keys = {"prev_action", "goal_bearing", "lidar", "guide"}
+        if not isinstance(data, dict) or set(data) - keys:
             raise ValueError(
                 f"{where}: must be an object with 'prev_action', 'goal_bearing' and optionally "
-                f"'lidar', got {data!r}"
+                f"'lidar' and 'guide', got {data!r}"
             )
         try:
             prev = bool_or_raise(data.get("prev_action", False))
-            return cls(prev, data.get("goal_bearing", "angle"), data.get("lidar", "linear"))
+            return cls(
+                prev,
+                data.get("goal_bearing", "angle"),
+                data.get("lidar", "linear"),
+                data.get("guide", "none"),
+            )
         except ValueError as err:
             raise ValueError(f"{where}: {err}") from None
 

@@ -398,7 +398,9 @@ def load_policy(path: str | Path) -> LoadedPolicy:
 
     Returns:
         A :class:`LoadedPolicy`: call ``reset()`` at each episode start and ``act(obs)`` with
-        the raw env's observation at each step.
+        the raw env's observation at each step. A model trained with the map guide acts on the
+        observations of an env made with ``guide="map"``: ``policy.observation.env_kwargs``
+        holds the keyword arguments the env needs (``{}`` for the others).
 
     Raises:
         FileNotFoundError: The zip, or the normalisation file its card names, does not exist.

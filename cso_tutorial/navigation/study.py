@@ -88,6 +88,7 @@ from ..files import atomic_open, atomic_path, atomic_write_text
 from . import ENV_IDS
 from .checkpoints import LinearDecay, load_model, load_replay_buffer, save_replay_buffer
 from .evaluate import evaluate, results_table, summarise
+from .guide import check_guide
 from .layouts import LAYOUT_SPLITS
 from .observations import GOAL_BEARINGS, LIDAR_SCALES, NavObservation, ObservationOptions
 from .policy import (
@@ -231,6 +232,10 @@ class RunSpec:
         goal_bearing: ``"angle"`` or ``"cos_sin"``.
         lidar: ``"linear"`` (the paper's ``range / 10``) or ``"log"`` (``ln(range)``); complex
             env only.
+        guide: ``"none"`` (the paper's goal in the observation) or ``"map"`` (the waypoint of
+            :class:`~cso_tutorial.navigation.guide.MapGuide`, Fast Marching on the robot's own
+            lidar map, in its place; complex env only). The training, validation and test envs
+            all get it: it is part of what the policy observes.
         frame_stack: Observations stacked (``VecFrameStack``), 1 to 8 (1: none).
         normalize: ``VecNormalize`` of the observations (not the reward), over the stack.
         bc_episodes: Expert episodes of the behaviour-cloning warm start (0: none), and the
@@ -274,6 +279,7 @@ class RunSpec:
     prev_action: bool = False
     goal_bearing: str = "angle"
     lidar: str = "linear"
+    guide: str = "none"
     frame_stack: int = 1
     normalize: bool = False
     bc_episodes: int = 0
@@ -362,6 +368,9 @@ class RunSpec:
             raise ValueError(f"lidar must be one of {LIDAR_SCALES}, got {self.lidar!r}")
         if self.lidar != "linear" and self.env != "complex":
             raise ValueError("lidar='log' applies to env='complex' only (the simple env has none)")
+        check_guide(self.guide)
+        if self.guide != "none" and self.env != "complex":
+            raise ValueError("guide='map' applies to env='complex' only (it maps the lidar)")
 
     def _check_warm_start(self) -> None:
         if not _is_int(self.bc_episodes) or self.bc_episodes < 0:
@@ -401,6 +410,8 @@ class RunSpec:
             parts.append(self.goal_bearing.replace("_", ""))
         if self.lidar != "linear":
             parts.append(f"{self.lidar}lidar")
+        if self.guide != "none":
+            parts.append(f"{self.guide}guide")
         if self.frame_stack > 1:
             parts.append(f"stack{self.frame_stack}")
         if self.normalize:
@@ -437,7 +448,7 @@ class RunSpec:
     @property
     def observation(self) -> ObservationOptions:
         """The run's observation options."""
-        return ObservationOptions(self.prev_action, self.goal_bearing, self.lidar)
+        return ObservationOptions(self.prev_action, self.goal_bearing, self.lidar, self.guide)
 
     def split(self, purpose: str) -> str | None:
         """The layout split of ``purpose`` (``"train"``, ``"validation"``, ``"test"``), or None
@@ -461,6 +472,8 @@ def env_options(spec: RunSpec, purpose: str = "train") -> dict[str, Any]:
     with all of them off builds its envs as before.
     """
     kwargs: dict[str, Any] = {"reward_mode": spec.reward}
+    if spec.guide != "none":
+        kwargs["guide"] = spec.guide
     split = spec.split(purpose)
     if split is not None:
         kwargs["layout_split"] = split
@@ -599,6 +612,7 @@ def evaluate_model(
     seed0: int = EVAL_SEED0,
     deterministic: bool = True,
     layout_split: str | None = None,
+    guide: str = "none",
 ) -> tuple[dict, list]:
     """Evaluation on ``episodes`` fixed seeds (``seed0``, ``seed0 + 1``, ...).
 
@@ -609,7 +623,8 @@ def evaluate_model(
     actions as in training, with torch's generator seeded per episode (see
     :func:`~cso_tutorial.navigation.evaluate.run_episode`). ``layout_seed`` other than 0
     evaluates on held-out hospital layouts, ``layout_split`` on a procedural split (complex env
-    only, one or the other). Returns
+    only, one or the other); ``guide="map"`` gives the complex env the map guide (a model
+    trained with it observes the waypoint, not the goal). Returns
     :func:`~cso_tutorial.navigation.evaluate.summarise`'s dict and the episodes.
     """
     import gymnasium as gym
@@ -619,6 +634,8 @@ def evaluate_model(
         kwargs["layout_seed"] = layout_seed
         if layout_split is not None:
             kwargs["layout_split"] = layout_split
+        if check_guide(guide) != "none":
+            kwargs["guide"] = guide
     env = gym.make(ENV_IDS[env_kind], **kwargs)
     results = evaluate(env, model, range(seed0, seed0 + episodes), deterministic)
     env.close()
@@ -630,12 +647,19 @@ def _evaluate_all(policy, spec: RunSpec, report: dict, prefix: str) -> tuple[dic
     (the test split for procedural layouts) and, for the complex env, on the held-out fixed pool.
     Returns the deterministic summary and episodes."""
     split = spec.split("test")
+    guide = spec.guide
     summary, results = evaluate_model(
-        policy, spec.env, spec.eval_episodes, spec.reward, layout_split=split
+        policy, spec.env, spec.eval_episodes, spec.reward, layout_split=split, guide=guide
     )
     report[f"{prefix}eval"] = summary
     report[f"{prefix}eval_stochastic"], _ = evaluate_model(
-        policy, spec.env, spec.eval_episodes, spec.reward, deterministic=False, layout_split=split
+        policy,
+        spec.env,
+        spec.eval_episodes,
+        spec.reward,
+        deterministic=False,
+        layout_split=split,
+        guide=guide,
     )
     if spec.env == "complex":
         for mode, det in (("", True), ("_stochastic", False)):
@@ -646,6 +670,7 @@ def _evaluate_all(policy, spec: RunSpec, report: dict, prefix: str) -> tuple[dic
                 spec.reward,
                 layout_seed=1000,
                 deterministic=det,
+                guide=guide,
             )
     return summary, results
 
@@ -870,6 +895,7 @@ def _validate(model, spec: RunSpec) -> float:
         seed0=VALID_SEED0,
         deterministic=False,
         layout_split=spec.split("validation"),
+        guide=spec.guide,
     )
     return summary["success_rate"]
 
@@ -903,6 +929,7 @@ def select_on_validation(
             seed0=VALID_SEED0,
             deterministic=True,
             layout_split=spec.split("validation"),
+            guide=spec.guide,
         )
         rates[name] = summary["success_rate"]
     chosen = max(rates, key=lambda k: (rates[k], k == "model.zip"))
@@ -1100,6 +1127,7 @@ def ship_best_model(
         spec.reward,
         deterministic=best.deterministic,
         layout_split=spec.split("test"),
+        guide=spec.guide,
     )
     dest.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(dest) as tmp:
@@ -1125,6 +1153,6 @@ def spec_options(spec: RunSpec) -> dict[str, Any]:
     default = asdict(RunSpec(env=spec.env, config=spec.config))
     keys = ("layouts", "episodes_per_layout", "shaping_weight", "shaping_anneal_steps")
     keys += ("shaping_gamma",)
-    keys += ("prev_action", "goal_bearing", "lidar", "frame_stack", "normalize")
+    keys += ("prev_action", "goal_bearing", "lidar", "guide", "frame_stack", "normalize")
     keys += ("bc_episodes", "bc_epochs", "bc_expert", "dagger_rounds", "batched_env")
     return {k: v for k, v in asdict(spec).items() if k in keys and v != default[k]}
