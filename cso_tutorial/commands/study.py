@@ -244,14 +244,19 @@ def baseline(args: argparse.Namespace) -> int:
             results = evaluate(env, GapFollower(), seeds)
             env.close()
             out[key] = summarise(results)
-            if key == f"{kind}_test_split":  # the protocol pairs the study's runs with these
-                episodes = path.with_name(path.stem + "_test_episodes.csv")
+            # the protocol pairs the study's runs with these (guided_episodes_of names the second)
+            plain = path.with_name(path.stem + "_test_episodes.csv")
+            files = {
+                f"{kind}_test_split": ("test_split_episodes", plain),
+                f"{kind}_test_split_mapguide": (
+                    "test_split_mapguide_episodes",
+                    guided_episodes_of(plain),
+                ),
+            }
+            if key in files:
+                name, episodes = files[key]
                 write_episodes(episodes, results)
-                out["test_split_episodes"] = episodes.name
-            if key == f"{kind}_test_split_mapguide":  # and the guided runs with these too
-                episodes = path.with_name(path.stem + "_mapguide_test_episodes.csv")
-                write_episodes(episodes, results)
-                out["test_split_mapguide_episodes"] = episodes.name
+                out[name] = episodes.name
             s = out[key]
             print(
                 f"{key:24s} success {s['success_rate']:.2f} collision {s['collision_rate']:.2f} "

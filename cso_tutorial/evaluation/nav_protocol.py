@@ -245,11 +245,6 @@ def scripted_rows(
     for name, eps in named:
         if not eps:
             continue
-        n = len(eps)
-
-        def rate(key, eps=eps, n=n):
-            return round(sum(_truth(e[key]) for e in eps) / n, 4)
-
         row = dict.fromkeys(PROTOCOL_COLUMNS, float("nan"))
         row |= {
             "configuration": name,
@@ -259,13 +254,13 @@ def scripted_rows(
             "warm_start_steps": 0,
             "train_wall_s": 0.0,
             "layouts": "test split",
-            "success": rate("success"),
-            "success_stochastic": rate("success"),
-            "collision": rate("collision"),
-            "timeout": rate("timeout"),
-            "out_of_range": rate("out_of_range"),
+            "success": _rate(eps, "success"),
+            "success_stochastic": _rate(eps, "success"),
+            "collision": _rate(eps, "collision"),
+            "timeout": _rate(eps, "timeout"),
+            "out_of_range": _rate(eps, "out_of_range"),
             "path_ratio": round(path_ratio_of(eps), 4),
-            "episodes": n,
+            "episodes": len(eps),
             "verdict": "",
             "verdict_guided": "",
             "chosen": "",
@@ -278,13 +273,18 @@ def scripted_rows(
     return out
 
 
+def _rate(episodes: list[dict], key: str) -> float:
+    """The share of episode rows whose boolean ``key`` is true (4 decimals)."""
+    return round(sum(_truth(e[key]) for e in episodes) / len(episodes), 4)
+
+
 def _against(eps: list[list[dict]], base: dict[int, float] | None, keys=_PLAIN_KEYS) -> dict:
     """Per test episode: success averaged over the seeds minus the baseline's; bootstrap.
     The result goes in ``keys`` (difference, interval ends, verdict); nothing without a
     baseline or shared episodes."""
     if base is None:
         return {}
-    per_seed = [{int(e["seed"]): float(_truth(e["success"])) for e in rows} for rows in eps]
+    per_seed = [_successes(rows) for rows in eps]
     shared = sorted(set(base).intersection(*per_seed))
     if not shared:
         return {}

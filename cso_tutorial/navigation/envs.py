@@ -891,11 +891,7 @@ class ShortRangeNavEnv(ShortRangeNavBase):
             return
         i, j = np.nonzero(guide.hits)
         if len(i):
-            xs, ys = (
-                guide.origin[0] + (j + 0.5) * guide.cell,
-                guide.origin[1] + (i + 0.5) * guide.cell,
-            )
-            ax.scatter(xs, ys, s=4, c="tab:orange", marker="s", zorder=3)
+            ax.scatter(*guide.centre(i, j), s=4, c="tab:orange", marker="s", zorder=3)
         ax.plot(*self.waypoint, marker="x", color="tab:purple", ms=9, mew=2, zorder=6)
 
     def _sample_episode(self) -> Episode:

@@ -48,6 +48,17 @@ _NEIGHBOURS = ((-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1,
 _UNREACHED_PENALTY = 20.0
 
 
+def _cell_index(
+    origin: tuple[float, float], cell: float, shape: tuple[int, int], x: float, y: float
+) -> tuple[int, int]:
+    """The cell ``(i, j)`` of a grid (``shape``, ``cell``-metre cells, cell ``(0, 0)``'s corner
+    at ``origin``) holding ``(x, y)``, clamped to the grid."""
+    h, w = shape
+    i = min(max(int(math.floor((y - origin[1]) / cell)), 0), h - 1)
+    j = min(max(int(math.floor((x - origin[0]) / cell)), 0), w - 1)
+    return i, j
+
+
 def descend(
     field: np.ndarray, origin: tuple[float, float], cell: float, x: float, y: float, carrot: float
 ) -> tuple[float, float] | None:
@@ -64,8 +75,7 @@ def descend(
     """
     h, w = field.shape
     ox, oy = origin
-    i = min(max(int(math.floor((y - oy) / cell)), 0), h - 1)
-    j = min(max(int(math.floor((x - ox) / cell)), 0), w - 1)
+    i, j = _cell_index(origin, cell, (h, w), x, y)
     while True:
         best, value = None, field[i, j]
         for di, dj in _NEIGHBOURS:
@@ -147,13 +157,10 @@ class MapGuide:
 
     def cell_of(self, x: float, y: float) -> tuple[int, int]:
         """The map cell ``(i, j)`` holding ``(x, y)`` (clamped to the map)."""
-        h, w = self.hits.shape
-        i = min(max(int(math.floor((y - self.origin[1]) / self.cell)), 0), h - 1)
-        j = min(max(int(math.floor((x - self.origin[0]) / self.cell)), 0), w - 1)
-        return i, j
+        return _cell_index(self.origin, self.cell, self.hits.shape, x, y)
 
     def centre(self, i: int, j: int) -> tuple[float, float]:
-        """World ``(x, y)`` of cell ``(i, j)``'s centre."""
+        """World ``(x, y)`` of cell ``(i, j)``'s centre (or of arrays of cells)."""
         return (self.origin[0] + (j + 0.5) * self.cell, self.origin[1] + (i + 0.5) * self.cell)
 
     def mark(self, pose: tuple[float, float, float], ranges: np.ndarray) -> int:
