@@ -16,7 +16,16 @@ steps actually trained.
 ``--batched-env both`` also measures each setting with the physics and lidar of all envs of a
 process computed in one numpy pass (:class:`~cso_tutorial.navigation.vec.BatchedNavVecEnv`).
 ``--guide both`` measures each setting without and with the map guide (``guide="map"``: the
-lidar marking, Fast Marching replans and the waypoint of :mod:`~cso_tutorial.navigation.guide`).
+lidar marking, Fast Marching replans and the waypoint of :mod:`~cso_tutorial.navigation.guide`);
+``--guide all`` adds its route-replanning form (``guide="map_route"``).
+
+A fresh policy is a poor stand-in for a study run's: its episodes are short (it collides), so
+resets and first plans dominate, and it does not drive the routes a trained one does.
+``--resume-from RUN_DIR`` measures instead a finished study run's own configuration continued
+for ``--timesteps`` more steps from its final checkpoint (a copy of the run folder in a
+temporary one; validation and checkpoints off): the training as the study's runs spend most of
+it, with a warm policy. With ``--guide`` other than ``none`` each listed guide replaces the
+run's in turn (the policy then acts on another guide's waypoints, for the cost only).
 
 Prints one row per (env workers, batched or not, env count) and the speed-up over the first.
 ``--layouts procedural`` with ``--episodes-per-layout``, ``--shaping-weight`` and
@@ -26,16 +35,22 @@ otherwise idle machine:
 
     python benchmarks/bench_nav_train.py [--timesteps 20000] [--n-envs 1 8 16]
         [--env-workers 1 2] [--env complex] [--config ppo_default] [--n-steps N]
-        [--batched-env off|on|both] [--guide none|map|both]
+        [--batched-env off|on|both] [--guide none|map|map_route|both|all]
         [--layouts procedural --episodes-per-layout 16 --shaping-weight 1 --curriculum success]
+    python benchmarks/bench_nav_train.py --resume-from RUN_DIR [--timesteps 98304]
+        [--guide none|map|map_route|both|all]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import shutil
 import tempfile
 import time
+from dataclasses import fields
+from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
@@ -67,6 +82,28 @@ def rate(
     return report["timesteps"], report["train_wall_s"], total
 
 
+def resumed_rate(run_dir: Path, timesteps: int, guide: str | None = None) -> tuple:
+    """``(steps trained, training wall seconds, guide)`` of the finished run ``run_dir``
+    continued for ``timesteps`` more steps from its final checkpoint, in a temporary copy."""
+    spec_d = json.loads((run_dir / "spec.json").read_text())
+    state = json.loads((run_dir / "state.json").read_text())
+    spec_d |= {
+        "timesteps": state["timesteps"] + timesteps,
+        "eval_episodes": 1,
+        "log_every": timesteps,
+        "checkpoint_every": 10**9,
+        "select_every": 0,
+    }
+    if guide is not None:
+        spec_d["guide"] = guide
+    spec = RunSpec(**{f.name: spec_d[f.name] for f in fields(RunSpec) if f.name in spec_d})
+    with tempfile.TemporaryDirectory() as tmp:
+        shutil.copytree(run_dir, Path(tmp) / spec.name)
+        train_run(spec, tmp, resume=True, log=lambda *_: None)
+        after = json.loads((Path(tmp) / spec.name / "state.json").read_text())
+    return after["timesteps"] - state["timesteps"], after["wall_s"] - state["wall_s"], spec.guide
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--timesteps", type=int, default=20_000, help="steps per run")
@@ -86,10 +123,29 @@ def main() -> None:
     parser.add_argument("--shaping-weight", type=float, default=0.0)
     parser.add_argument("--curriculum", choices=("steps", "success"), default=None)
     parser.add_argument("--batched-env", choices=("off", "on", "both"), default="off")
-    parser.add_argument("--guide", choices=("none", "map", "both"), default="none")
+    parser.add_argument(
+        "--guide", choices=("none", "map", "map_route", "both", "all"), default="none"
+    )
+    parser.add_argument(
+        "--resume-from", type=Path, default=None, help="a finished study run's folder (see above)"
+    )
     args = parser.parse_args()
+    if args.resume_from is not None:
+        if not (args.resume_from / "state.json").is_file():
+            raise SystemExit(f"--resume-from: no finished run (state.json) in {args.resume_from}")
+        listed = {"none": [None], "both": ["none", "map"], "all": ["none", "map", "map_route"]}
+        print(
+            f"{args.resume_from.name} continued for {args.timesteps} steps, torch on 1 thread; "
+            f"load average {os.getloadavg()[0]:.2f} before"
+        )
+        for guide in listed.get(args.guide, [args.guide]):
+            steps, wall, used = resumed_rate(args.resume_from, args.timesteps, guide)
+            print(f"guide {used:9s}: {steps} steps in {wall:.1f} s = {steps / wall:.0f} steps/s")
+        return
     batched = {"off": [False], "on": [True], "both": [False, True]}[args.batched_env]
-    guides = {"none": ["none"], "map": ["map"], "both": ["none", "map"]}[args.guide]
+    guides = {"both": ["none", "map"], "all": ["none", "map", "map_route"]}.get(
+        args.guide, [args.guide]
+    )
     options = {
         "layouts": args.layouts,
         "episodes_per_layout": args.episodes_per_layout,

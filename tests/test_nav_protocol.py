@@ -99,6 +99,7 @@ def test_a_configuration_pools_its_seeds_with_the_validated_checkpoint(study):
     assert set(rows) == {SCRIPTED[0], "complex_sparse_ppo_procedural", "complex_shaped_ppo"}
     r = rows["complex_sparse_ppo_procedural"]
     assert r["seeds"] == 3 and r["layouts"] == "test split"
+    assert r["steps_per_s"] == 100  # 1000 steps in 10 s, every seed
     assert r["chosen"] == "best_model.zip model.zip"
     rates = [0.5, 0.75, 0.75]  # seed 1 counts its best checkpoint, chosen on validation
     half = stats.t.ppf(0.975, 2) * stats.tstd(rates) / math.sqrt(3)
@@ -123,7 +124,7 @@ def test_the_guided_follower_is_a_second_paired_reference(study, tmp_path):
     guided = tmp_path / "baseline_mapguide_test_episodes.csv"
     _episodes(guided, [True, True, True, False])
     rows = {r["configuration"]: r for r in protocol_rows(folder, _rows(base), _rows(guided))}
-    assert list(rows)[:2] == list(SCRIPTED)  # the scripted rows open the table
+    assert list(rows)[:2] == list(SCRIPTED[:2])  # the scripted rows open the table
     r = rows["complex_sparse_ppo_procedural"]
     # seeds' mean success (1, 1, 2/3, 0) minus the guided follower's (1, 1, 1, 0)
     assert r["vs_guided_follower"] == round((0 + 0 - 1 / 3 + 0) / 4, 4)
@@ -134,7 +135,7 @@ def test_the_guided_follower_is_a_second_paired_reference(study, tmp_path):
     assert plain["vs_guided_follower"] == -0.5 and math.isnan(plain["vs_gap_follower"])
     files = write_protocol(folder, base, guided)
     table = files[1].read_text()
-    assert f"| {SCRIPTED[1]} | - | - | test split | 0.75 |" in table
+    assert f"| {SCRIPTED[1]} | - | - | - | test split | 0.75 |" in table
     assert table.splitlines()[0].count("|") == table.splitlines()[-1].count("|")
 
 
@@ -143,8 +144,8 @@ def test_the_files_and_the_markdown_table(study):
     files = write_protocol(folder, base)
     assert [f.name for f in files] == ["protocol.csv", "protocol.md"]
     table = (folder / "protocol.md").read_text()
-    assert "| complex_sparse_ppo_procedural | 3 | 1000 | test split | 0.67 [" in table
-    assert "| complex_shaped_ppo | 1 | 1000 | held-out pool | 0.00 |" in table
+    assert "| complex_sparse_ppo_procedural | 3 | 1000 | 100 | test split | 0.67 [" in table
+    assert "| complex_shaped_ppo | 1 | 1000 | 100 | held-out pool | 0.00 |" in table
     assert protocol_table([]).count("\n") == 2
     with (folder / "protocol.csv").open() as f:
         assert len(list(csv.DictReader(f))) == 3  # the scripted follower's row and the two runs
@@ -158,3 +159,30 @@ def test_seed_suffix_and_t_interval():
     assert (m, lo, hi) == (1.0, 1.0, 1.0)
     with pytest.raises(ValueError):
         t_interval([])
+
+
+def test_a_route_guided_run_is_paired_with_the_follower_in_its_own_env(study, tmp_path):
+    folder, base = study
+    T, F = True, False
+    route_spec = PROC | {"guide": "map_route"}
+    for k, final in enumerate(([T, T, F, T], [T, T, T, T])):
+        _run(folder, f"complex_sparse_ppo_procedural_mapguide-route_s{k}", route_spec, final)
+    guided, route = tmp_path / "guided.csv", tmp_path / "route.csv"
+    _episodes(guided, [T, T, T, T])
+    _episodes(route, [T, F, T, T])
+    rows = {
+        r["configuration"]: r
+        for r in protocol_rows(folder, _rows(base), _rows(guided), _rows(route))
+    }
+    assert list(rows)[:3] == list(SCRIPTED)
+    r = rows["complex_sparse_ppo_procedural_mapguide-route"]
+    # seeds' mean success (1, 1, 1/2, 1) minus the route follower's (1, 0, 1, 1)
+    assert r["vs_guided_follower"] == round((0 + 1 - 1 / 2 + 0) / 4, 4)
+    # the runs without that guide keep the map-guided follower as their reference
+    plain = rows["complex_sparse_ppo_procedural"]  # (1, 1, 2/3, 0) minus (1, 1, 1, 1)
+    assert plain["vs_guided_follower"] == round((0 + 0 - 1 / 3 - 1) / 4, 4)
+    scripted = rows[SCRIPTED[2]]
+    assert scripted["success"] == 0.75 and scripted["vs_gap_follower"] == 0.5  # (1, -1, 1, 1)
+    assert math.isnan(scripted["vs_guided_follower"])
+    table = write_protocol(folder, base, guided, route)[1].read_text()
+    assert f"| {SCRIPTED[2]} | - | - | - | test split | 0.75 |" in table

@@ -10,7 +10,7 @@ import pytest
 from cso_tutorial.navigation.baseline import GapFollower
 from cso_tutorial.navigation.envs import R_SCALE, ShortRangeNavEnv, goal_range_bearing
 from cso_tutorial.navigation.evaluate import run_episode
-from cso_tutorial.navigation.guide import MapGuide
+from cso_tutorial.navigation.guide import GUIDE_SETTINGS, MapGuide, scan_cells
 from cso_tutorial.navigation.observations import ObservationOptions
 from cso_tutorial.world.robots import PIONEER_3AT, PIONEER_LIDAR
 
@@ -25,6 +25,8 @@ MAX = PIONEER_LIDAR.range_max
         ({"clearance": -0.1}, "clearance must be a finite number >= 0 metres"),
         ({"replan_every": 0}, "replan_every must be an int >= 1, got 0"),
         ({"replan_every": True}, "replan_every must be an int >= 1"),
+        ({"replan": "always"}, r"replan must be one of \('marks', 'route'\), got 'always'"),
+        ({"reach": 0.0}, "reach must be a finite number > 0 metres, got 0.0"),
     ],
 )
 def test_bad_guide_arguments_raise_naming_them(kwargs, match):
@@ -33,7 +35,9 @@ def test_bad_guide_arguments_raise_naming_them(kwargs, match):
 
 
 def test_the_env_rejects_an_unknown_guide_before_building_anything():
-    with pytest.raises(ValueError, match=r"guide must be one of \('none', 'map'\), got 'gps'"):
+    with pytest.raises(
+        ValueError, match=r"guide must be one of \('none', 'map', 'map_route'\), got 'gps'"
+    ):
         ShortRangeNavEnv(guide="gps")
 
 
@@ -138,14 +142,80 @@ def test_the_guided_env_observes_the_waypoint_in_the_goals_place():
     assert guided.guide.hits.any() and plain.guide is None
 
 
-def test_the_guide_lets_the_gap_follower_reach_goals_it_misses_alone():
+@pytest.mark.parametrize("guide", ["map", "map_route"])
+def test_the_guide_lets_the_gap_follower_reach_goals_it_misses_alone(guide):
     plain = ShortRangeNavEnv(layout_split="validation")
-    guided = ShortRangeNavEnv(layout_split="validation", guide="map")
+    guided = ShortRangeNavEnv(layout_split="validation", guide=guide)
     seeds = range(2_000_000, 2_000_020)
     alone = [run_episode(plain, GapFollower(), s).success for s in seeds]
     with_map = [run_episode(guided, GapFollower(), s).success for s in seeds]
     assert sum(with_map) >= sum(alone) + 3
     assert sum(with_map) >= 18
+
+
+def _wall_ahead_and_far_to_the_side(guide):
+    """Scans from (0, 0) facing +x: nothing; a return 3 m to the left; one 2 m ahead."""
+    free = np.full(PIONEER_LIDAR.n_beams, MAX)
+    side = free.copy()
+    side[-1] = 3.0  # the beam at +90 degrees: a cell 3 m from the straight route
+    ahead = side.copy()
+    ahead[PIONEER_LIDAR.n_beams // 2] = 2.0  # straight ahead: on the route
+    return free, side, ahead
+
+
+@pytest.mark.parametrize("replan, plans_after_side", [("marks", 2), ("route", 1)])
+def test_route_replanning_ignores_marks_away_from_the_route(replan, plans_after_side):
+    guide = MapGuide(cell=0.2, replan_every=3, replan=replan)
+    guide.reset((0.0, 0.0, 0.0), (5.0, 0.0))
+    free, side, ahead = _wall_ahead_and_far_to_the_side(guide)
+    pose = (0.0, 0.0, 0.0)
+    for _ in range(4):
+        guide.update(pose, free)
+    assert guide.plans == 1
+    for _ in range(4):  # a new mark 3 m off the route: a replan only when any mark counts
+        before = guide.update(pose, side)
+    assert guide.plans == plans_after_side
+    after = guide.update(pose, ahead)  # a mark on the route, replan_every updates since the plan
+    assert guide.plans == plans_after_side + 1
+    assert abs(before[1]) <= 0.1 + 1e-9 and abs(after[1]) > 0.1  # the new route bends round it
+
+
+def test_route_waypoints_are_the_fields_descent_from_the_robot():
+    env = ShortRangeNavEnv(layout_split="validation", guide="map_route")
+    follower = GapFollower()
+    for seed in (2_000_003, 2_000_007):
+        obs, _ = env.reset(seed=seed)
+        follower.reset()
+        guide, plans, done = env.guide, set(), False
+        while not done:
+            x, y, _ = env.world.pose
+            # the waypoint read off the traced route is the descent on the current field
+            assert env.waypoint == guide.waypoint(x, y)
+            plans.add(guide.plans)
+            obs, _, terminated, truncated, _ = env.step(follower.predict(obs)[0])
+            done = terminated or truncated
+        assert len(plans) >= 1 and guide.hits.any()
+
+
+def test_the_band_march_agrees_with_the_full_march_wherever_it_reaches():
+    guide = MapGuide(cell=0.2, replan="route")
+    guide.reset((0.0, 0.0, 0.0), (6.0, 1.0))
+    for y in np.arange(-3.0, 3.0, 0.05):  # a wall at x = 3 m with a gap at y in [1.4, 2.6]
+        if not 1.4 <= y <= 2.6:
+            guide.hits[guide.cell_of(3.0, y)] = True
+    guide.plan()
+    full = guide.field
+    guide._plan_near(0.0, 0.0)  # stops at 1.5 times the robot's travel time plus 2 s
+    band = guide.field
+    reached = np.isfinite(band)
+    assert 0 < reached.sum() < reached.size
+    np.testing.assert_array_equal(band[reached], full[reached])
+    i, j = guide.cell_of(0.0, 0.0)
+    assert reached[i, j] and band[i, j] > 0
+    # from a cell the band never reached, the route is traced on the full field
+    far = np.unravel_index(np.argmax(np.where(reached, -np.inf, full)), full.shape)
+    guide._trace(*guide.centre(*far))
+    np.testing.assert_array_equal(guide.field, full)
 
 
 def test_the_guide_is_recorded_in_the_card_options_and_names_the_env_kwargs():
@@ -156,7 +226,9 @@ def test_the_guide_is_recorded_in_the_card_options_and_names_the_env_kwargs():
     plain = ObservationOptions(prev_action=True)
     assert "guide" not in plain.to_dict() and plain.env_kwargs == {}  # old cards read the same
     assert ObservationOptions(guide="map").identity  # no transform: the env's observation
-    with pytest.raises(ValueError, match=r"card: guide must be one of \('none', 'map'\)"):
+    with pytest.raises(
+        ValueError, match=r"card: guide must be one of \('none', 'map', 'map_route'\)"
+    ):
         ObservationOptions.from_dict({"prev_action": False, "guide": "gps"}, where="card")
 
 
@@ -186,3 +258,37 @@ def test_a_goal_whose_neighbours_are_all_marked_still_gets_a_plan():
     assert np.isfinite(guide.field).all() and guide.field[gi, gj] == guide.field.min()
     wx, wy = guide.waypoint(0.0, 0.0)
     assert wx > 0.7 and abs(wy) <= 0.1 + 1e-9  # still straight at the goal
+
+
+def test_each_guide_builds_the_map_guide_of_its_settings():
+    for guide, settings in GUIDE_SETTINGS.items():
+        built = ShortRangeNavEnv(guide=guide).guide
+        assert all(getattr(built, k) == v for k, v in settings.items())
+    route = ShortRangeNavEnv(guide="map_route").guide
+    assert (route.replan, route.replan_every, route.reach) == ("route", 20, 0.45)
+    assert ShortRangeNavEnv(guide="map").guide.reach == pytest.approx(0.25 + 0.4)
+
+
+def test_scan_cells_marks_what_each_guides_own_scan_would():
+    rng = np.random.default_rng(0)
+    starts = [(0.0, 0.0, 0.0), (13.3, -2.7, 1.0), (-5.1, 8.8, -2.5)]
+    goals = [(6.0, 1.0), (9.0, 3.0), (-1.0, 2.0)]
+    batched = [MapGuide(replan="route") for _ in starts]
+    alone = [MapGuide(replan="route") for _ in starts]
+    for g, h, start, goal in zip(batched, alone, starts, goals, strict=True):
+        g.reset(start, goal)
+        h.reset(start, goal)
+    for _ in range(20):
+        poses = np.array([(x + rng.normal(0, 0.5), y + rng.normal(0, 0.5), rng.uniform(-3, 3))
+                          for x, y, _ in starts])  # fmt: skip
+        ranges = rng.uniform(0.1, MAX * 1.2, size=(len(starts), PIONEER_LIDAR.n_beams))
+        ranges = np.minimum(ranges, MAX)  # some beams return nothing
+        scan_cells(batched, poses, ranges)
+        assert all(g._ahead is not None for g in batched)  # what the next update uses
+        for g, h, pose, row in zip(batched, alone, poses, ranges, strict=True):
+            assert g.update(tuple(pose), row) == h.update(tuple(pose), row)
+            np.testing.assert_array_equal(g.hits, h.hits)
+            assert g.plans == h.plans
+    assert all(g.hits.any() for g in batched)
+    with pytest.raises(ValueError, match=r"scan_cells needs poses \(3, 3\) and ranges"):
+        scan_cells(batched, poses[:2], ranges)

@@ -125,7 +125,9 @@ def test_every_option_together_round_trips_and_old_specs_still_load():
         ({"bc_epochs": 0}, "bc_epochs must be an int >= 1"),
         ({"lidar": "sqrt"}, r"lidar must be one of \('linear', 'log'\)"),
         ({"env": "simple", "lidar": "log"}, "lidar='log' applies to env='complex' only"),
-        ({"guide": "oracle"}, r"guide must be one of \('none', 'map'\), got 'oracle'"),
+        ({"guide": "oracle"}, r"guide must be one of \('none', 'map', 'map_route'\), got 'oracle'"),
+        ({"update_threads": 0}, r"update_threads must be an int in \[1, 4\], got 0"),
+        ({"update_threads": 2.0}, r"update_threads must be an int in \[1, 4\], got 2.0"),
         ({"env": "simple", "guide": "map"}, "guide='map' applies to env='complex' only"),
         ({"bc_episodes": 5, "bc_expert": "oracle"}, r"bc_expert must be one of \('gap', 'geo"),
         ({"bc_expert": "geodesic"}, "bc_expert and dagger_rounds need bc_episodes > 0"),
@@ -576,3 +578,25 @@ def test_a_model_with_every_observation_option_acts_on_raw_observations_in_a_new
     assert got["actions"] == want and got["ends"] == ends
     assert len({tuple(a) for a in want}) > 10  # the actions do vary
     venv.close()
+
+
+def test_update_threads_name_the_run_and_switch_torch_between_rollouts_and_updates():
+    import torch
+
+    from cso_tutorial.navigation.callbacks import UpdateThreads
+
+    spec = RunSpec(env="complex", config="ppo_batched", update_threads=2)
+    assert spec.name.endswith("_upd2_s0")
+    assert "upd" not in RunSpec(env="complex", config="ppo_batched").name
+    before = torch.get_num_threads()
+    try:
+        cb = UpdateThreads(2)
+        cb.on_rollout_end()
+        assert torch.get_num_threads() == 2  # the update that follows a rollout
+        cb.on_rollout_start()
+        assert torch.get_num_threads() == 1  # the rollout
+        cb.on_rollout_end()
+        cb.on_training_end()
+        assert torch.get_num_threads() == 1
+    finally:
+        torch.set_num_threads(before)

@@ -71,6 +71,7 @@ OPTION_FLAGS = (
     ("dagger_rounds", "--dagger-rounds"),
     ("env_workers", "--env-workers"),
     ("batched_env", "--batched-env"),
+    ("update_threads", "--update-threads"),
 )
 
 
@@ -125,6 +126,7 @@ def study_specs(args: argparse.Namespace) -> list[RunSpec]:
                         dagger_rounds=args.dagger_rounds,
                         env_workers=args.env_workers,
                         batched_env=args.batched_env and complex_only,
+                        update_threads=args.update_threads,
                     )
                 )
     return specs
@@ -148,10 +150,12 @@ def write_study_commands(out: Path) -> Path:
 BASELINE_EPISODES = Path("data/results/navigation/baseline_test_episodes.csv")
 
 
-def guided_episodes_of(baseline: Path) -> Path:
+def guided_episodes_of(baseline: Path, guide: str = "map") -> Path:
     """The guided gap follower's episode file beside ``baseline`` (``nav-baseline`` writes
-    ``<stem>_test_episodes.csv`` and ``<stem>_mapguide_test_episodes.csv``)."""
-    return baseline.with_name(baseline.name.replace("_test_episodes", "_mapguide_test_episodes"))
+    ``<stem>_test_episodes.csv``, ``<stem>_mapguide_test_episodes.csv`` and, for
+    ``guide="map_route"``, ``<stem>_mapguide-route_test_episodes.csv``)."""
+    part = "_mapguide" + ("" if guide == "map" else "-route")
+    return baseline.with_name(baseline.name.replace("_test_episodes", part + "_test_episodes"))
 
 
 def write_study_report(out: Path, baseline: Path | None = None) -> list[Path]:
@@ -165,7 +169,9 @@ def write_study_report(out: Path, baseline: Path | None = None) -> list[Path]:
 
     files = [atomic_write_text(out / "results.md", eval_table(out))]
     baseline = BASELINE_EPISODES if baseline is None else Path(baseline)
-    files += write_protocol(out, baseline, guided_episodes_of(baseline))
+    files += write_protocol(
+        out, baseline, guided_episodes_of(baseline), guided_episodes_of(baseline, "map_route")
+    )
     for env in ENVS:
         if any(out.glob(f"{env}_*/curve.csv")):
             fig = plot_curves(out, env)
@@ -238,19 +244,27 @@ def baseline(args: argparse.Namespace) -> int:
                 ({"layout_seed": 1000}, f"{kind}_heldout_layouts"),
                 ({"layout_split": "test"}, f"{kind}_test_split"),
                 ({"layout_split": "test", "guide": "map"}, f"{kind}_test_split_mapguide"),
+                (
+                    {"layout_split": "test", "guide": "map_route"},
+                    f"{kind}_test_split_mapguide_route",
+                ),
             ]
         for kwargs, key in variants:
             env = gym.make(ENV_IDS[kind], **kwargs)
             results = evaluate(env, GapFollower(), seeds)
             env.close()
             out[key] = summarise(results)
-            # the protocol pairs the study's runs with these (guided_episodes_of names the second)
+            # the protocol pairs the study's runs with these (guided_episodes_of names the others)
             plain = path.with_name(path.stem + "_test_episodes.csv")
             files = {
                 f"{kind}_test_split": ("test_split_episodes", plain),
                 f"{kind}_test_split_mapguide": (
                     "test_split_mapguide_episodes",
                     guided_episodes_of(plain),
+                ),
+                f"{kind}_test_split_mapguide_route": (
+                    "test_split_mapguide_route_episodes",
+                    guided_episodes_of(plain, "map_route"),
                 ),
             }
             if key in files:
@@ -306,6 +320,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="complex env: step the physics and lidar of all training envs of a process in one "
         "numpy pass (equal to pymunk's to rounding until a contact ends the episode)",
+    )
+    p.add_argument(
+        "--update-threads",
+        type=int,
+        default=1,
+        help="torch threads of the gradient updates (the rollouts use one; the env workers "
+        "wait during updates, so 2 uses a two-core machine's second core)",
     )
     p.add_argument("--reward", choices=("sparse", "shaped"), default="sparse")
     p.add_argument(

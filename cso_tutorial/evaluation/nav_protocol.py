@@ -21,15 +21,21 @@ One protocol for every short-range navigation result (``study --report-only`` wr
 * **Against the guided gap follower**: the same paired difference to the gap follower acting in
   the env with the map guide (``guide="map"``, :mod:`~cso_tutorial.navigation.guide`; its file
   ``baseline_mapguide_test_episodes.csv``): the scripted reference for the runs that observe the
-  guide's waypoint.
-* **Scripted rows**: with those files the table opens with the two scripted controllers'
-  own rows (``scripted: gap follower``, ``scripted: gap follower + map guide``; no training,
-  so no seeds, steps or interval over seeds).
+  guide's waypoint. A run with the route-replanning guide (``guide="map_route"``) is paired with
+  the follower in that env instead (``baseline_mapguide-route_test_episodes.csv``): each guided
+  run against the follower that sees the same waypoints.
+* **Scripted rows**: with those files the table opens with the scripted controllers' own rows
+  (``scripted: gap follower``, ``scripted: gap follower + map guide`` and
+  ``scripted: gap follower + map guide (route replanning)``; no training, so no seeds, steps or
+  interval over seeds).
 * Success, collision, timeout and out-of-range rates are all shown; the path ratio is the path
   over (start distance - goal radius), over successful episodes.
 * **Experience**: ``steps`` counts the RL steps; ``warm_start_steps`` the env steps of a
   behaviour-cloning warm start (the expert's demonstrations and the DAgger rounds, ``bc.json``),
   so the experience a row used is their sum.
+* **Speed**: ``steps_per_s`` is the RL steps over the RL training wall time (``train_wall_s``:
+  the env steps, the updates, the validations and the checkpoints; not the warm start before
+  nor the test evaluation after), the mean over the seeds, on the machine that trained them.
 """
 
 from __future__ import annotations
@@ -55,6 +61,7 @@ PROTOCOL_COLUMNS = (
     "steps",
     "warm_start_steps",
     "train_wall_s",
+    "steps_per_s",
     "layouts",
     "success",
     "success_low",
@@ -76,7 +83,11 @@ PROTOCOL_COLUMNS = (
     "chosen",
 )
 #: Names of the scripted rows (:func:`scripted_rows`).
-SCRIPTED = ("scripted: gap follower", "scripted: gap follower + map guide")
+SCRIPTED = (
+    "scripted: gap follower",
+    "scripted: gap follower + map guide",
+    "scripted: gap follower + map guide (route replanning)",
+)
 _SEED = re.compile(r"_s(\d+)$")
 
 
@@ -157,6 +168,7 @@ def protocol_rows(
     folder: str | Path,
     baseline_episodes: list[dict] | None = None,
     guided_episodes: list[dict] | None = None,
+    route_episodes: list[dict] | None = None,
 ) -> list[dict]:
     """One row per configuration of the study ``folder`` (:data:`PROTOCOL_COLUMNS`), after
     the scripted rows of the baselines given (:func:`scripted_rows`).
@@ -167,6 +179,9 @@ def protocol_rows(
             (``nav-baseline``'s ``baseline_test_episodes.csv``), or None.
         guided_episodes: The same for the gap follower with the map guide
             (``baseline_mapguide_test_episodes.csv``), or None.
+        route_episodes: The same with the route-replanning map guide
+            (``baseline_mapguide-route_test_episodes.csv``), or None: the reference of the
+            ``guide="map_route"`` runs' guided column.
     """
     groups: dict[str, list[dict]] = defaultdict(list)
     for path in sorted(Path(folder).glob("*/eval.json")):
@@ -174,8 +189,9 @@ def protocol_rows(
             continue
         rec = run_record(path.parent)
         groups[configuration_of(rec["run"])].append(rec)
-    base, guided = _successes(baseline_episodes), _successes(guided_episodes)
-    out = scripted_rows(baseline_episodes, guided_episodes)
+    base = _successes(baseline_episodes)
+    guided = {"map": _successes(guided_episodes), "map_route": _successes(route_episodes)}
+    out = scripted_rows(baseline_episodes, guided_episodes, route_episodes)
     for config, recs in sorted(groups.items()):
         succ = [r["unseen"]["success_rate"] for r in recs]
         mean, lo, hi = t_interval(succ)
@@ -186,6 +202,11 @@ def protocol_rows(
             "steps": int(np.mean([r["report"]["timesteps"] for r in recs])),
             "warm_start_steps": int(np.mean([r["warm_start_steps"] for r in recs])),
             "train_wall_s": round(float(np.mean([r["report"]["train_wall_s"] for r in recs])), 1),
+            "steps_per_s": round(
+                float(
+                    np.mean([r["report"]["timesteps"] / r["report"]["train_wall_s"] for r in recs])
+                )
+            ),
             "layouts": recs[0]["layouts"],
             "success": round(mean, 4),
             "success_low": round(lo, 4),
@@ -212,7 +233,10 @@ def protocol_rows(
         if all(e is not None for e in eps):
             row["path_ratio"] = round(path_ratio_of([e for rows in eps for e in rows]), 4)
             row.update(_against(eps, base, _PLAIN_KEYS))
-            row.update(_against(eps, guided, _GUIDED_KEYS))
+            guide = recs[0]["spec"].get("guide", "none")
+            row.update(
+                _against(eps, guided["map_route" if guide == "map_route" else "map"], _GUIDED_KEYS)
+            )
         out.append(row)
     return out
 
@@ -231,15 +255,23 @@ def _successes(episodes: list[dict] | None) -> dict[int, float] | None:
 
 
 def scripted_rows(
-    baseline_episodes: list[dict] | None, guided_episodes: list[dict] | None
+    baseline_episodes: list[dict] | None,
+    guided_episodes: list[dict] | None,
+    route_episodes: list[dict] | None = None,
 ) -> list[dict]:
-    """The rows of the scripted gap follower and of the gap follower with the map guide (each
-    when its episodes are given), in :data:`PROTOCOL_COLUMNS`, each paired against the other.
+    """The rows of the scripted gap follower and of the gap follower with the map guide and with
+    the route-replanning map guide (each when its episodes are given), in
+    :data:`PROTOCOL_COLUMNS`: the plain follower paired against the map-guided one, the guided
+    ones against the plain one.
 
     ``seeds``, ``steps`` and ``warm_start_steps`` are 0 (nothing is trained), the interval over
     seeds is empty and the stochastic rate is the deterministic one (the controllers are).
     """
-    named = [(SCRIPTED[0], baseline_episodes), (SCRIPTED[1], guided_episodes)]
+    named = [
+        (SCRIPTED[0], baseline_episodes),
+        (SCRIPTED[1], guided_episodes),
+        (SCRIPTED[2], route_episodes),
+    ]
     base, guided = _successes(baseline_episodes), _successes(guided_episodes)
     out = []
     for name, eps in named:
@@ -253,6 +285,7 @@ def scripted_rows(
             "steps": 0,
             "warm_start_steps": 0,
             "train_wall_s": 0.0,
+            "steps_per_s": 0,
             "layouts": "test split",
             "success": _rate(eps, "success"),
             "success_stochastic": _rate(eps, "success"),
@@ -303,11 +336,11 @@ def _f(x, digits: int = 2) -> str:
 def protocol_table(rows: list[dict]) -> str:
     """The markdown form of :func:`protocol_rows`."""
     lines = [
-        "| configuration | seeds | steps (RL + warm start) | layouts "
+        "| configuration | seeds | steps (RL + warm start) | RL steps/s | layouts "
         "| success (det.) [95 % CI over seeds] "
         "| success (stoch.) | collision | timeout | out of range | path ratio "
         "| vs gap follower [95 % CI] | verdict | vs gap follower + map guide [95 % CI] | verdict |",
-        "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---|---:|---|",
+        "|---|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---|---:|---|",
     ]
     for r in rows:
         ci = (
@@ -320,10 +353,11 @@ def protocol_table(rows: list[dict]) -> str:
         warm = int(r.get("warm_start_steps", 0) or 0)
         steps = f"{r['steps']}" + (f" + {warm}" if warm else "")
         seeds = r["seeds"] if r["seeds"] else "-"
+        rate = f"{int(r['steps_per_s']):,}" if r["seeds"] else "-"
         if not r["seeds"]:
             steps = "-"
         lines.append(
-            f"| {r['configuration']} | {seeds} | {steps} | {r['layouts']} "
+            f"| {r['configuration']} | {seeds} | {steps} | {rate} | {r['layouts']} "
             f"| {_f(r['success'])}{ci} | {_f(r['success_stochastic'])} | {_f(r['collision'])} "
             f"| {_f(r['timeout'])} | {_f(r['out_of_range'])} | {_f(r['path_ratio'])} | {vs} "
             f"| {r['verdict'] or '-'} | {vs_guided} | {r.get('verdict_guided') or '-'} |"
@@ -347,16 +381,20 @@ def write_protocol(
     folder: str | Path,
     baseline_csv: str | Path | None = None,
     guided_csv: str | Path | None = None,
+    route_csv: str | Path | None = None,
 ) -> list[Path]:
     """``protocol.csv`` and ``protocol.md`` in ``folder``; returns the files written.
 
-    ``baseline_csv`` and ``guided_csv``: the gap follower's test episodes without and with the
-    map guide (``nav-baseline``); each is skipped when missing.
+    ``baseline_csv``, ``guided_csv`` and ``route_csv``: the gap follower's test episodes without
+    the map guide, with it, and with its route-replanning form (``nav-baseline``); each is
+    skipped when missing.
     """
     from ..files import atomic_open, atomic_write_text
 
     folder = Path(folder)
-    rows = protocol_rows(folder, _read_optional(baseline_csv), _read_optional(guided_csv))
+    rows = protocol_rows(
+        folder, _read_optional(baseline_csv), _read_optional(guided_csv), _read_optional(route_csv)
+    )
     with atomic_open(folder / "protocol.csv", newline="") as f:
         w = csv.DictWriter(f, fieldnames=PROTOCOL_COLUMNS)
         w.writeheader()

@@ -6,7 +6,8 @@ lidar) and ``cso_tutorial/ShortRangeNavSimple-v0`` (empty room, goal only) with 
 Opt-in: procedural layout splits that cannot be memorised (:mod:`.layouts`,
 ``ShortRangeNavEnv(layout_split="train")``), potential-based shaping with the geodesic distance
 (:mod:`.shaping`, ``shaping_weight=``), a global planner on the robot's own lidar map whose
-waypoint the observation shows in the goal's place (:mod:`.guide`, ``guide="map"``), and
+waypoint the observation shows in the goal's place (:mod:`.guide`, ``guide="map"`` or
+``"map_route"``), and
 :func:`load_policy` (:mod:`.policy`), a trained model with its frame stack and normalisation that
 acts on the raw env's observations.
 
@@ -30,7 +31,7 @@ from .envs import (
     normalise_command,
 )
 from .evaluate import EpisodeResult, evaluate, run_episode, summarise
-from .guide import GUIDES, MapGuide
+from .guide import GUIDE_SETTINGS, GUIDES, MapGuide
 from .hospital import generate_hospital, nav_masks
 from .layouts import LAYOUT_SPLITS, reset_cost_ms, split_layout_seed, split_of_seed
 from .policy import LoadedPolicy, ObsNormalisation, load_policy, save_normalisation, save_policy
@@ -46,6 +47,7 @@ __all__ = [
     "ENV_IDS",
     "GOAL_RADIUS",
     "GUIDES",
+    "GUIDE_SETTINGS",
     "LAYOUT_SPLITS",
     "EpisodeResult",
     "GapFollower",

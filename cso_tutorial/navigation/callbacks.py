@@ -385,3 +385,35 @@ class BestCheckpoint(EveryNSteps):
                 self.out / "best.json",
                 json.dumps({"timesteps": int(self.num_timesteps), "success_rate": self.best}),
             )
+
+
+class UpdateThreads(BaseCallback):
+    """Torch on ``threads`` threads for the model's gradient updates and on one for its rollouts
+    (``RunSpec.update_threads``).
+
+    SB3 collects a rollout between ``on_rollout_start`` and ``on_rollout_end`` and then updates
+    the model; the env workers wait during the update, so its matrix products can use both cores
+    of a two-core machine. After training torch is back on one thread.
+    """
+
+    def __init__(self, threads: int) -> None:
+        super().__init__()
+        self.threads = threads
+
+    def _on_rollout_start(self) -> None:
+        import torch
+
+        torch.set_num_threads(1)
+
+    def _on_rollout_end(self) -> None:
+        import torch
+
+        torch.set_num_threads(self.threads)
+
+    def _on_training_end(self) -> None:
+        import torch
+
+        torch.set_num_threads(1)
+
+    def _on_step(self) -> bool:
+        return True

@@ -26,9 +26,10 @@ Opt-in options, off by default (today's behaviour, bit for bit):
   a policy can memorise; generated when an episode first needs them, a few kept per env.
 * ``shaping_weight > 0``: potential-based shaping of the sparse reward with minus the geodesic
   distance to the goal (:mod:`~cso_tutorial.navigation.shaping`), optionally annealed to zero.
-* ``guide="map"`` (complex env): the observation's goal distance and bearing are those of a
-  waypoint that Fast Marching plans on the robot's own lidar map
-  (:mod:`~cso_tutorial.navigation.guide`), the global planner in front of the paper's local one.
+* ``guide="map"`` or ``"map_route"`` (complex env): the observation's goal distance and bearing
+  are those of a waypoint that Fast Marching plans on the robot's own lidar map
+  (:mod:`~cso_tutorial.navigation.guide`), the global planner in front of the paper's local one;
+  ``"map_route"`` replans only when a new mark lies near the planned route (a third of the plans).
 """
 
 from __future__ import annotations
@@ -47,7 +48,7 @@ from gymnasium import spaces
 from ..world.floorplan import OCCUPIED, FloorPlan
 from ..world.robots import PIONEER_3AT, PIONEER_LIDAR
 from ..world.sim import World
-from .guide import MapGuide, check_guide
+from .guide import GUIDE_SETTINGS, MapGuide, check_guide
 from .hospital import PASS_CLEARANCE, NavMasks, generate_hospital, geodesic_from, nav_masks
 from .layouts import check_split, split_layout_seed, split_size
 from .shaping import EuclideanPotential, GeodesicPotential, PotentialShaping
@@ -415,10 +416,10 @@ class ShortRangeNavBase(gym.Env):
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self.world is None:
             raise RuntimeError("call reset() before step()")
-        v, w = denormalise_action(action)  # raises ValueError before anything changes
         if self._prefetched is None:
+            v, w = denormalise_action(action)  # raises ValueError before anything changes
             result, ranges = self.world.step(v, w), None
-        else:
+        else:  # the batched vec env checked the action before it drove the world
             (result, ranges), self._prefetched = self._prefetched, None
         self._steps += 1
         self._path += result.distance
@@ -599,7 +600,8 @@ class ShortRangeNavEnv(ShortRangeNavBase):
     | 1     | goal bearing theta, robot frame, CCW    | rad, [-pi, pi)    | theta / pi, [-1, 1]  |
     | 2..62 | lidar range k, beam at -90 + 3k degrees | m, [0.08, 10]     | range / 10, [0.008, 1] |
 
-    With ``guide="map"`` entries 0 and 1 are the distance and bearing of the guide's waypoint
+    With ``guide="map"`` (or ``"map_route"``) entries 0 and 1 are the distance and bearing of the
+    guide's waypoint
     instead of the goal's (:class:`~cso_tutorial.navigation.guide.MapGuide`: a point 0.8 m down
     the path that Fast Marching plans on the cells the robot's own lidar has hit so far, unseen
     space counted free; the goal itself within 0.8 m). The space is the same.
@@ -675,8 +677,9 @@ class ShortRangeNavEnv(ShortRangeNavBase):
       20-30 ms a new split layout costs).
     * ``shaping_weight``, ``shaping_gamma``, ``shaping_anneal_steps``: potential-based shaping
       (see Rewards; weight 0, the default, is off).
-    * ``guide``: ``"none"`` (the paper's observation) or ``"map"`` (see Observation Space);
-      ``self.guide`` is the :class:`~cso_tutorial.navigation.guide.MapGuide` (None without).
+    * ``guide``: ``"none"`` (the paper's observation), ``"map"`` or ``"map_route"`` (see
+      Observation Space; :data:`~cso_tutorial.navigation.guide.GUIDE_SETTINGS`); ``self.guide``
+      is the :class:`~cso_tutorial.navigation.guide.MapGuide` (None without).
 
     ## Version History
 
@@ -723,7 +726,8 @@ class ShortRangeNavEnv(ShortRangeNavBase):
             shaping_gamma=shaping_gamma,
             shaping_anneal_steps=shaping_anneal_steps,
         )
-        self.guide = MapGuide() if check_guide(guide) == "map" else None
+        check_guide(guide)
+        self.guide = None if guide == "none" else MapGuide(**GUIDE_SETTINGS[guide])
         self.waypoint: tuple[float, float] | None = None  # the guide's last waypoint
         self.layout_split = layout_split
         self.n_layouts = self._pool_size(n_layouts, layout_seed)

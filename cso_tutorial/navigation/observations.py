@@ -18,9 +18,9 @@ in the complex env, 61 lidar ranges ``/ 10``. Three opt-in changes (off by defau
   change at 9 m. Complex env only (the simplified env has no lidar).
 
 One more option is not a transform but a property of the env the policy acts in: ``guide="map"``
-records that the model observes the waypoint of the env's map guide
+(or ``"map_route"``) records that the model observes the waypoint of the env's map guide
 (:mod:`~cso_tutorial.navigation.guide`) in the goal's entries, so it must act in an env built with
-``guide="map"`` (:attr:`ObservationOptions.env_kwargs`).
+the same ``guide`` (:attr:`ObservationOptions.env_kwargs`).
 
 :meth:`ObservationOptions.transform` computes the new observation from the raw one and the
 previous action. :class:`NavObservation` applies it in training (a gymnasium wrapper);
@@ -52,7 +52,8 @@ LIDAR_SCALE = 10.0
 def previous_action(action: Any) -> np.ndarray:
     """The executed action as the observation shows it: two float32 numbers clipped to
     ``[-1, 1]`` (the env clips the same way before it drives)."""
-    return np.clip(np.asarray(action, dtype=np.float32).reshape(2), -1.0, 1.0)
+    a = np.asarray(action, dtype=np.float32).reshape(2)
+    return np.minimum(np.maximum(a, -1.0), 1.0)  # np.clip's result, without its overhead
 
 
 @dataclass(frozen=True)
@@ -63,7 +64,8 @@ class ObservationOptions:
         prev_action: Append the previous executed action (2 entries).
         goal_bearing: ``"angle"`` (``theta / pi``, the paper's) or ``"cos_sin"`` (2 entries).
         lidar: ``"linear"`` (``range / 10``, the paper's) or ``"log"`` (``ln(range)``).
-        guide: ``"none"`` or ``"map"``: the env the model acts in (module text); no transform.
+        guide: ``"none"``, ``"map"`` or ``"map_route"``: the env the model acts in (module
+            text); no transform.
 
     Raises:
         ValueError: ``prev_action`` not a bool, ``goal_bearing`` not in :data:`GOAL_BEARINGS`,
@@ -89,7 +91,7 @@ class ObservationOptions:
 
     @property
     def env_kwargs(self) -> dict[str, Any]:
-        """Keyword arguments the env the model acts in needs (``{"guide": "map"}`` or ``{}``)."""
+        """Keyword arguments the env the model acts in needs (``{"guide": ...}`` or ``{}``)."""
         return {} if self.guide == "none" else {"guide": self.guide}
 
     @property

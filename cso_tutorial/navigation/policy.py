@@ -399,7 +399,7 @@ def load_policy(path: str | Path) -> LoadedPolicy:
     Returns:
         A :class:`LoadedPolicy`: call ``reset()`` at each episode start and ``act(obs)`` with
         the raw env's observation at each step. A model trained with the map guide acts on the
-        observations of an env made with ``guide="map"``: ``policy.observation.env_kwargs``
+        observations of an env made with its ``guide``: ``policy.observation.env_kwargs``
         holds the keyword arguments the env needs (``{}`` for the others).
 
     Raises:

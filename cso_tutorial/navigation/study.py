@@ -195,6 +195,7 @@ CURRICULA = (False, True, "steps", "success")
 LAYOUTS = ("fixed", "procedural")
 MAX_FRAME_STACK = 8
 MAX_N_ENVS = 64
+MAX_UPDATE_THREADS = 4
 
 
 @dataclass
@@ -232,10 +233,11 @@ class RunSpec:
         goal_bearing: ``"angle"`` or ``"cos_sin"``.
         lidar: ``"linear"`` (the paper's ``range / 10``) or ``"log"`` (``ln(range)``); complex
             env only.
-        guide: ``"none"`` (the paper's goal in the observation) or ``"map"`` (the waypoint of
-            :class:`~cso_tutorial.navigation.guide.MapGuide`, Fast Marching on the robot's own
-            lidar map, in its place; complex env only). The training, validation and test envs
-            all get it: it is part of what the policy observes.
+        guide: ``"none"`` (the paper's goal in the observation), ``"map"`` or ``"map_route"``
+            (the waypoint of :class:`~cso_tutorial.navigation.guide.MapGuide`, Fast Marching on
+            the robot's own lidar map, in its place, replanning on new marks or on new marks
+            near its route; complex env only). The training, validation and test envs all get
+            it: it is part of what the policy observes.
         frame_stack: Observations stacked (``VecFrameStack``), 1 to 8 (1: none).
         normalize: ``VecNormalize`` of the observations (not the reward), over the stack.
         bc_episodes: Expert episodes of the behaviour-cloning warm start (0: none), and the
@@ -253,6 +255,10 @@ class RunSpec:
             only). Evaluation envs are never batched. The motion equals pymunk's to rounding
             until a contact (which ends the episode), so the transitions are the same up to
             rounding, not bit for bit: it is part of the name (``batchenv``).
+        update_threads: Torch threads of the gradient updates, 1 to 4 (the rollouts always use
+            one). The env workers idle while the model updates, so a second thread there takes
+            nothing from them; the sums run in another order, so the weights are the same only
+            to rounding: it is part of the name (``upd2``).
         extra: Keyword arguments for the SB3 algorithm, over the configuration's.
 
     Raises:
@@ -288,6 +294,7 @@ class RunSpec:
     dagger_rounds: int = 0
     env_workers: int = 1
     batched_env: bool = False
+    update_threads: int = 1
     extra: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -314,6 +321,11 @@ class RunSpec:
             raise ValueError(f"batched_env must be True or False, got {self.batched_env!r}")
         if self.batched_env and self.env != "complex":
             raise ValueError("batched_env applies to env='complex' only (it batches the lidar)")
+        t = self.update_threads
+        if not _is_int(t) or not 1 <= t <= MAX_UPDATE_THREADS:
+            raise ValueError(
+                f"update_threads must be an int in [1, {MAX_UPDATE_THREADS}], got {t!r}"
+            )
         self._check_layouts()
         self._check_shaping()
         self._check_observation()
@@ -370,7 +382,9 @@ class RunSpec:
             raise ValueError("lidar='log' applies to env='complex' only (the simple env has none)")
         check_guide(self.guide)
         if self.guide != "none" and self.env != "complex":
-            raise ValueError("guide='map' applies to env='complex' only (it maps the lidar)")
+            raise ValueError(
+                f"guide={self.guide!r} applies to env='complex' only (it maps the lidar)"
+            )
 
     def _check_warm_start(self) -> None:
         if not _is_int(self.bc_episodes) or self.bc_episodes < 0:
@@ -410,8 +424,8 @@ class RunSpec:
             parts.append(self.goal_bearing.replace("_", ""))
         if self.lidar != "linear":
             parts.append(f"{self.lidar}lidar")
-        if self.guide != "none":
-            parts.append(f"{self.guide}guide")
+        if self.guide != "none":  # "mapguide", "mapguide-route"
+            parts.append("mapguide" + ("" if self.guide == "map" else "-route"))
         if self.frame_stack > 1:
             parts.append(f"stack{self.frame_stack}")
         if self.normalize:
@@ -423,6 +437,8 @@ class RunSpec:
             parts.append(f"bc{self.bc_episodes}{epochs}{expert}{dagger}")
         if self.batched_env:
             parts.append("batchenv")
+        if self.update_threads > 1:
+            parts.append(f"upd{self.update_threads}")
         return "_".join(parts) + f"_s{self.seed}"
 
     @classmethod
@@ -826,7 +842,7 @@ def _learn(model, spec: RunSpec, run_dir: Path, progress: _Progress, progress_ba
     Returns:
         The run's training wall time in seconds (all sessions), as checkpointed.
     """
-    from .callbacks import BestCheckpoint, Checkpointer, CurveLogger
+    from .callbacks import BestCheckpoint, Checkpointer, CurveLogger, UpdateThreads
 
     env = model.get_env()
     curve = CurveLogger(
@@ -839,6 +855,8 @@ def _learn(model, spec: RunSpec, run_dir: Path, progress: _Progress, progress_ba
     save = partial(save_checkpoint, spec=spec, venv=env)
     ckpt = Checkpointer(run_dir, spec.checkpoint_every, curve, save=save, state=state)
     callbacks: list = [curve, ckpt, *curriculum]
+    if spec.update_threads > 1:
+        callbacks.append(UpdateThreads(spec.update_threads))
     if spec.select_every > 0:
         validate = partial(_validate, spec=spec)
         keep = partial(save_run_policy, spec=spec, venv=env)
@@ -1155,4 +1173,5 @@ def spec_options(spec: RunSpec) -> dict[str, Any]:
     keys += ("shaping_gamma",)
     keys += ("prev_action", "goal_bearing", "lidar", "guide", "frame_stack", "normalize")
     keys += ("bc_episodes", "bc_epochs", "bc_expert", "dagger_rounds", "batched_env")
+    keys += ("update_threads",)
     return {k: v for k, v in asdict(spec).items() if k in keys and v != default[k]}

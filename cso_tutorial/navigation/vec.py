@@ -28,6 +28,7 @@ from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper
 
 from ..world import batch
 from .envs import ShortRangeNavEnv, denormalise_action
+from .guide import scan_cells
 
 __all__ = ["BatchedNavVecEnv", "GroupedSubprocVecEnv", "split_evenly"]
 
@@ -36,8 +37,9 @@ class BatchedNavVecEnv(DummyVecEnv):
     """A ``DummyVecEnv`` of :class:`~cso_tutorial.navigation.envs.ShortRangeNavEnv` s (behind any
     gymnasium wrappers) whose physics and lidar are computed for all envs in one numpy pass.
 
-    Before the envs step one by one (SB3's own ``DummyVecEnv.step_wait``: wrappers, auto-reset,
-    infos), :func:`cso_tutorial.world.batch.drive` moves every robot and
+    Before the envs step one by one (as in SB3's ``DummyVecEnv.step_wait``: wrappers, auto-reset,
+    infos; the infos are not deep-copied, since each step's are new dicts),
+    :func:`cso_tutorial.world.batch.drive` moves every robot and
     :func:`cso_tutorial.world.batch.scan` reads every lidar, and each env is handed its result
     (:meth:`~cso_tutorial.navigation.envs.ShortRangeNavBase.prefetch`) instead of stepping pymunk
     and casting its own rays. Without contact the motion is pymunk's to rounding and the ranges are
@@ -64,7 +66,31 @@ class BatchedNavVecEnv(DummyVecEnv):
         ranges = batch.scan(worlds)
         for nav, result, row in zip(self.navs, results, ranges, strict=True):
             nav.prefetch(result, row)
-        return super().step_wait()
+        guided = [k for k, nav in enumerate(self.navs) if nav.guide is not None]
+        if guided:  # the map guides' cells of these scans, in one pass too
+            scan_cells(
+                [self.navs[k].guide for k in guided],
+                np.array([results[k].pose for k in guided]),
+                ranges[guided],
+            )
+        # SB3's DummyVecEnv.step_wait, less its deep copy of the infos: every env returns a new
+        # info dict each step, so a copy of the list holds the same values (the deep copy of 16
+        # envs' infos took about a fifth of the unguided env's step time)
+        for k, env in enumerate(self.envs):
+            obs, self.buf_rews[k], terminated, truncated, info = env.step(self.actions[k])
+            self.buf_dones[k] = terminated or truncated
+            info["TimeLimit.truncated"] = truncated and not terminated
+            if self.buf_dones[k]:
+                info["terminal_observation"] = obs
+                obs, self.reset_infos[k] = env.reset()
+            self.buf_infos[k] = info
+            self._save_obs(k, obs)
+        return (
+            self._obs_from_buf(),
+            np.copy(self.buf_rews),
+            np.copy(self.buf_dones),
+            list(self.buf_infos),
+        )
 
 
 def split_evenly(n: int, parts: int) -> list[range]:
