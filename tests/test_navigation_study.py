@@ -221,3 +221,29 @@ def test_the_shaping_discount_is_an_option_of_its_own():
             RunSpec(**base, shaping_gamma=bad)
     with pytest.raises(ValueError, match="shaping_gamma needs shaping_weight"):
         RunSpec(env="complex", config="ppo_default", shaping_gamma=1.0)
+
+
+def test_validation_in_the_env_workers_is_the_validation_in_one_process():
+    import torch
+
+    from cso_tutorial.navigation import study
+
+    spec = study.RunSpec(
+        env="complex", config="ppo_batched", n_envs=2, env_workers=2, layouts="procedural",
+        guide="map_route", prev_action=True, normalize=True, select_episodes=5, seed=3,
+    )  # fmt: skip
+    env = study.make_vec_env(spec)
+    try:
+        model = study.build_model(spec, env)
+        rate, state, successes = study._validation_part(model, spec, range(5))  # one process
+        torch.manual_seed(123)  # the training's generator, somewhere else
+        workers = env.unwrapped
+        calls = []
+        run = workers.run_in_workers
+        workers.run_in_workers = lambda fn, args: calls.append(args) or run(fn, args)
+        assert study._validate(model, spec) == rate
+        assert [[a[2] for a in args] for args in calls] == [[range(0, 3), range(3, 5)]]  # split
+        assert torch.equal(torch.get_rng_state(), state)  # left where the last episode left it
+        assert len(successes) == 5 and rate == sum(successes) / 5
+    finally:
+        env.close()

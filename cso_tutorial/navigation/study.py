@@ -77,6 +77,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import tempfile
 from dataclasses import asdict, dataclass, field
 from functools import partial
 from pathlib import Path
@@ -217,8 +218,9 @@ class RunSpec:
         checkpoint_every: Steps between checkpoints.
         select_every: Steps between validations of the current policy on ``select_episodes``
             seeded episodes (sampled actions, seeds from ``VALID_SEED0``, disjoint from the test
-            seeds); the best one is kept as ``best_model.zip`` and evaluated beside the final
-            model. 0 turns it off.
+            seeds; split among the env workers when there are several, with the same results,
+            :func:`_validate`); the best one is kept as ``best_model.zip`` and evaluated beside
+            the final model. 0 turns it off.
         select_episodes: Validation episodes per selection.
         layouts: ``"fixed"`` (the pool of 16 hospital layouts, held-out pool for evaluation) or
             ``"procedural"`` (complex env: train / validation / test splits, see the module).
@@ -903,19 +905,53 @@ def _curriculum(spec: RunSpec, run_dir: Path, progress: _Progress, env) -> tuple
 
 def _validate(model, spec: RunSpec) -> float:
     """Success rate of ``model`` on the validation episodes (sampled actions; the validation
-    split for procedural layouts)."""
-    policy = run_policy(model, spec, model.get_env())
-    summary, _ = evaluate_model(
+    split for procedural layouts).
+
+    With env workers (:class:`~cso_tutorial.navigation.vec.GroupedSubprocVecEnv`), which wait
+    while the model validates, the episodes are split among them (:func:`_validation_part`): the
+    same episodes, each seeded as in one process, and the training process's torch generator
+    left where the last episode leaves it, as if it had driven them all itself.
+    """
+    import torch
+
+    from .vec import GroupedSubprocVecEnv, split_evenly
+
+    workers = model.get_env().unwrapped
+    if not isinstance(workers, GroupedSubprocVecEnv) or len(workers.remotes) < 2:
+        return _validation_part(model, spec, range(spec.select_episodes))[0]
+    parts = split_evenly(spec.select_episodes, len(workers.remotes))
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "validating.zip"
+        save_run_policy(model, path, spec=spec, venv=model.get_env())
+        done = workers.run_in_workers(
+            _validation_part, [(str(path), asdict(spec), part) for part in parts]
+        )
+    torch.set_rng_state(done[-1][1])  # after the last episode, as in one process
+    return float(np.mean([s for _, _, successes in done for s in successes]))
+
+
+def _validation_part(model, spec, episodes: range) -> tuple[float, Any, list[bool]]:
+    """Validation episodes ``episodes`` (offsets from ``VALID_SEED0``) of ``model`` (or the
+    path of its saved policy, with ``spec`` as a dict, in an env worker): their success rate,
+    torch's generator state after the last, and each one's success."""
+    import torch
+
+    if isinstance(model, str):  # in a worker: the saved policy, one torch thread
+        torch.set_num_threads(1)
+        spec, policy = RunSpec.from_json(spec), load_policy(model)
+    else:
+        policy = run_policy(model, spec, model.get_env())
+    summary, results = evaluate_model(
         policy,
         spec.env,
-        spec.select_episodes,
+        len(episodes),
         spec.reward,
-        seed0=VALID_SEED0,
+        seed0=VALID_SEED0 + episodes.start,
         deterministic=False,
         layout_split=spec.split("validation"),
         guide=spec.guide,
     )
-    return summary["success_rate"]
+    return summary["success_rate"], torch.get_rng_state(), [r.success for r in results]
 
 
 def select_on_validation(

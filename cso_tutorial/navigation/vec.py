@@ -134,6 +134,9 @@ def _worker(remote, parent_remote, fns_wrapper, batched: bool = False) -> None:
                 remote.send(venv.env_is_wrapped(*data))
             elif cmd == "spaces":
                 remote.send((venv.observation_space, venv.action_space))
+            elif cmd == "call":  # a module-level function and its arguments (run_in_workers)
+                fn, args = data
+                remote.send(fn(*args))
             elif cmd == "close":
                 venv.close()
                 remote.close()
@@ -197,6 +200,23 @@ class GroupedSubprocVecEnv(VecEnv):
         self._actions: np.ndarray | None = None
 
     # --------------------------------------------------------------------- stepping
+    def run_in_workers(self, fn: Callable, args: Sequence[tuple]) -> list:
+        """``fn(*args[k])`` in worker ``k``, all workers at once; the results in worker order.
+
+        ``fn`` must be picklable by reference (a module-level function); the workers' envs are
+        untouched. The training uses it to spread validation episodes over the idle workers.
+
+        Raises:
+            ValueError: Not one argument tuple per worker.
+        """
+        if len(args) != len(self.remotes):
+            raise ValueError(
+                f"run_in_workers needs {len(self.remotes)} argument tuples, got {len(args)}"
+            )
+        for remote, a in zip(self.remotes, args, strict=True):
+            remote.send(("call", (fn, tuple(a))))
+        return [remote.recv() for remote in self.remotes]
+
     def step_async(self, actions: np.ndarray) -> None:
         actions = np.asarray(actions)
         for remote, sl in zip(self.remotes, self.slices, strict=True):
