@@ -153,7 +153,7 @@ def test_the_guide_lets_the_gap_follower_reach_goals_it_misses_alone(guide):
     assert sum(with_map) >= 18
 
 
-def _wall_ahead_and_far_to_the_side(guide):
+def _wall_ahead_and_far_to_the_side():
     """Scans from (0, 0) facing +x: nothing; a return 3 m to the left; one 2 m ahead."""
     free = np.full(PIONEER_LIDAR.n_beams, MAX)
     side = free.copy()
@@ -167,7 +167,7 @@ def _wall_ahead_and_far_to_the_side(guide):
 def test_route_replanning_ignores_marks_away_from_the_route(replan, plans_after_side):
     guide = MapGuide(cell=0.2, replan_every=3, replan=replan)
     guide.reset((0.0, 0.0, 0.0), (5.0, 0.0))
-    free, side, ahead = _wall_ahead_and_far_to_the_side(guide)
+    free, side, ahead = _wall_ahead_and_far_to_the_side()
     pose = (0.0, 0.0, 0.0)
     for _ in range(4):
         guide.update(pose, free)

@@ -58,6 +58,8 @@ class BatchedNavVecEnv(DummyVecEnv):
                 raise ValueError(
                     f"BatchedNavVecEnv batches ShortRangeNavEnv only, got {type(nav).__name__}"
                 )
+        # the envs with a map guide (fixed at construction), for scan_cells
+        self._guided = [k for k, nav in enumerate(self.navs) if nav.guide is not None]
 
     def step_wait(self):
         commands = np.array([denormalise_action(a) for a in self.actions])  # raises first
@@ -66,7 +68,7 @@ class BatchedNavVecEnv(DummyVecEnv):
         ranges = batch.scan(worlds)
         for nav, result, row in zip(self.navs, results, ranges, strict=True):
             nav.prefetch(result, row)
-        guided = [k for k, nav in enumerate(self.navs) if nav.guide is not None]
+        guided = self._guided
         if guided:  # the map guides' cells of these scans, in one pass too
             scan_cells(
                 [self.navs[k].guide for k in guided],
