@@ -157,12 +157,55 @@ def test_markdown_docstring_tables_become_literal_blocks():
 
 
 def test_site_folder_must_be_new_empty_or_an_earlier_site(tmp_path):
-    assert book.check_site_dir(tmp_path / "new") == tmp_path / "new"
+    assert book.check_site_dir(tmp_path / "new").folder == tmp_path / "new"
     busy = tmp_path / "busy"
     busy.mkdir()
     (busy / "thesis.tex").write_text("keep me")
-    with pytest.raises(ValueError, match="is not empty and holds no earlier site"):
+    with pytest.raises(ValueError, match=r"is not empty \(it holds thesis.tex\)"):
+        book.check_site_dir(busy)
+    # A working folder of the book's name does not make the folder a site (issue: `.book` in a
+    # thesis folder once let the build unlink every other entry).
+    (busy / book.WORK).mkdir()
+    with pytest.raises(ValueError, match=r"is not empty \(it holds thesis.tex\)"):
         book.check_site_dir(busy)
     assert (busy / "thesis.tex").read_text() == "keep me"
-    (busy / book.WORK).mkdir()
-    assert book.check_site_dir(busy) == busy
+
+
+def _pages(folder, names):
+    for name in names:
+        (folder / name).parent.mkdir(parents=True, exist_ok=True)
+        (folder / name).write_text(name)
+
+
+def test_a_rebuild_replaces_only_the_pages_an_earlier_build_wrote(tmp_path):
+    site_dir = tmp_path / "site"
+    html = tmp_path / "html"
+    _pages(html, ["index.html", "old.html", "_static/a.css"])
+    book.replace_site(html, book.check_site_dir(site_dir))
+    (site_dir / "my_notes.txt").write_text("keep me")
+    (site_dir / "_static" / "mine.css").write_text("keep me too")
+    _pages(html, ["index.html", "_static/a.css", "new.html"])
+    book.replace_site(html, book.check_site_dir(site_dir))
+    files = sorted(p.relative_to(site_dir).as_posix() for p in site_dir.rglob("*") if p.is_file())
+    assert files == [
+        ".cso-manifest.json",
+        "_static/a.css",
+        "_static/mine.css",
+        "index.html",
+        "my_notes.txt",
+        "new.html",
+    ]
+    assert (site_dir / "my_notes.txt").read_text() == "keep me"
+
+
+def test_a_build_never_overwrites_a_file_no_build_wrote(tmp_path):
+    site_dir = tmp_path / "site"
+    html = tmp_path / "html"
+    _pages(html, ["index.html"])
+    book.replace_site(html, book.check_site_dir(site_dir))
+    (site_dir / "about.html").write_text("the user's page")
+    _pages(html, ["index.html", "about.html"])
+    with pytest.raises(ValueError, match="about.html was not written by an earlier build"):
+        book.replace_site(html, book.check_site_dir(site_dir))
+    assert (site_dir / "about.html").read_text() == "the user's page"
+    assert (site_dir / "index.html").is_file()

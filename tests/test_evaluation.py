@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import typing
 
 import numpy as np
@@ -181,19 +182,43 @@ def test_same_stem_maps_in_two_folders_get_their_own_rows_and_files(tmp_path, ca
     assert len(mean_curves(curves)) == 1 and len(rows(out / "episodes.csv")) == 2
 
 
-def test_a_changed_step_budget_runs_again_with_its_own_files(tmp_path, capsys):
+def test_a_changed_step_budget_is_refused_not_mixed_into_the_table(tmp_path, capsys):
     a, _ = _two_rooms(tmp_path)
     out = tmp_path / "ev"
     assert _evaluate_maps(out, [a], 8) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
     capsys.readouterr()
-    assert _evaluate_maps(out, [a], 15) == 0
-    assert "1 episodes run (0 already done)" in capsys.readouterr().out
-    eps = rows(out / "episodes.csv")
-    assert [r["max_steps"] for r in eps] == ["8", "15"]
-    assert [int(r["steps"]) <= int(r["max_steps"]) for r in eps] == [True, True]
-    assert len({r["key"] for r in eps}) == 2
-    assert len(list((out / "trajectories").glob("*.npy"))) == 2
-    assert len(list((out / "decisions").glob("*.npy"))) == 2
+    assert _evaluate_maps(out, [a], 15) == 2
+    err = capsys.readouterr().err.strip()
+    assert "its episodes were run with max_steps = 8, this run has 15" in err
+    assert len(err.splitlines()) == 1
+    assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == before
+    assert _evaluate_maps(tmp_path / "ev15", [a], 15) == 0  # its own folder
+
+
+def test_a_map_edited_under_the_same_path_is_refused(tmp_path, capsys):
+    a, _ = _two_rooms(tmp_path)
+    out = tmp_path / "ev"
+    assert _evaluate_maps(out, [a], 8) == 0
+    old_id = map_id(load_map(a))
+    save_map(generate_floorplan("small", 5), a)  # new content, same file
+    capsys.readouterr()
+    assert _evaluate_maps(out, [a], 8) == 2
+    err = capsys.readouterr().err
+    assert f'the map id of {str(a)!r} = "{old_id}", this run has "{map_id(load_map(a))}"' in err
+    assert len(rows(out / "episodes.csv")) == 1
+
+
+def test_a_folder_of_the_older_layout_is_checked_against_its_rows(tmp_path, capsys):
+    a, _ = _two_rooms(tmp_path)
+    out = tmp_path / "ev"
+    assert _evaluate_maps(out, [a], 8) == 0
+    (out / "settings.json").unlink()  # as written before settings.json existed
+    capsys.readouterr()
+    assert _evaluate_maps(out, [a], 9) == 2
+    assert "max_steps = 8, this run has 9" in capsys.readouterr().err
+    assert _evaluate_maps(out, [a], 8) == 0
+    assert json.loads((out / "settings.json").read_text())["max_steps"] == 8
 
 
 def test_task_keys_name_the_map_and_the_budget(tmp_path):

@@ -4,12 +4,15 @@
 integer scalar or a 0-d integer array. Everything else (bool, str, any float, nan, inf, an array
 with elements) is a TypeError, an integer out of range a ValueError, and neither touches the
 env's state. A reachable row outside the valid-distance mask is accepted (the explore_lite
-baseline ignores the mask); a padded row falls back to row 0.
+baseline ignores the mask); a padded row falls back to row 0. ``reset(options={"start": ...})``
+refuses a pose off the plan's explorable free space (inside a thick wall, in a pocket cut off from
+the plan's start, outside the map) and still takes every plan start and seeded random start.
 """
 
 from __future__ import annotations
 
 import enum
+import re
 
 import numpy as np
 import pytest
@@ -21,8 +24,12 @@ from cso_tutorial.exploration import (
     GreedyInfoPolicy,
     NearestFrontierCostPolicy,
     make_config,
+    start_pose,
 )
+from cso_tutorial.settings import data_dir
 from cso_tutorial.world import generate_floorplan
+from cso_tutorial.world.floorplan import FREE, OCCUPIED, FloorPlan
+from cso_tutorial.world.mapio import load_map
 
 
 @pytest.fixture(scope="module")
@@ -172,3 +179,42 @@ def test_a_padded_row_falls_back_to_the_nearest_frontier(small_plan):
 def test_policy_parameters_must_be_finite_and_non_negative(make, field, value):
     with pytest.raises(ValueError, match=rf"{field} must be a finite number >= 0"):
         make(value)
+
+
+# ------------------------------------------------------------------------------- start poses
+def _walled_room() -> FloorPlan:
+    """4 x 4 m: a 2 x 2 m room inside 1 m thick walls, and a free pocket cut off from it."""
+    grid = np.full((80, 80), OCCUPIED, np.int8)
+    grid[20:60, 20:60] = FREE  # the room (x, y 1..3 m)
+    grid[2:18, 62:78] = FREE  # the pocket (x 3.1..3.9 m, y 0.1..0.9 m)
+    return FloorPlan(grid, 0.05, (0.0, 0.0), (2.0, 2.0, 0.0), name="walled")
+
+
+@pytest.mark.parametrize(
+    ("start", "why"),
+    [
+        pytest.param((0.32, 0.32, 0.0), r"on an occupied cell \(6, 6\)", id="inside a thick wall"),
+        pytest.param((3.5, 0.5, 0.0), r"on free cell \(10, 70\), cut off", id="cut-off pocket"),
+        pytest.param((9.0, 2.0, 0.0), "outside the map", id="outside the map"),
+    ],
+)
+def test_a_start_off_the_explorable_free_space_is_refused(start, why):
+    env = ExplorationEnv(plan=_walled_room(), config=make_config(map_channels=False))
+    pose = re.escape(str(tuple(float(v) for v in start)))
+    with pytest.raises(ValueError, match=rf"options\['start'\] {pose} is {why}.* plan 'walled'"):
+        env.reset(seed=0, options={"start": start})
+    env.reset(seed=0, options={"start": (2.0, 2.0, 0.5)})  # the room itself is fine
+    assert env.start == (2.0, 2.0, 0.5)
+
+
+@pytest.mark.parametrize("name", ["small-1", "slam-like-office"])
+def test_plan_starts_and_seeded_random_starts_are_still_accepted(name):
+    plan = load_map(data_dir() / "maps" / f"{name}.yaml")
+    env = ExplorationEnv(plan=plan, config=make_config(map_channels=False))
+    for episode in range(4):  # the plan's start, then seeded random ones
+        pose = start_pose(plan, episode)
+        _, info = env.reset(seed=episode, options={"start": pose})
+        assert env.start == pytest.approx(pose, abs=1e-12) and info["coverage"] > 0
+    env = ExplorationEnv(plan=plan, config=make_config(map_channels=False, random_start=True))
+    _, info = env.reset(seed=3)
+    assert info["coverage"] > 0

@@ -245,6 +245,13 @@ def test_geodesic_is_at_least_straight_distance():
         ({"max_episode_steps": 0}, "max_episode_steps"),
         ({"n_layouts": 0}, "n_layouts"),
         ({"goal_distance": (5.0, 1.0)}, "goal_distance"),
+        ({"goal_distance": (1.0, math.inf)}, r"goal_distance must be .*<= 26\.08 metres"),
+        ({"goal_distance": (math.nan, 3.0)}, r"goal_distance must be .*0 < min <= max"),
+        ({"goal_distance": (0.0, 3.0)}, r"goal_distance must be .*0 < min <= max"),
+        ({"goal_distance": (1.0, 30.0)}, r"<= 26\.08 metres \(the diagonal of the largest"),
+        ({"goal_distance": ("1", 3.0)}, r"goal_distance must be two numbers"),
+        ({"goal_distance": (True, 3.0)}, r"goal_distance must be two numbers"),
+        ({"goal_distance": (1.0, 2.0, 3.0)}, r"goal_distance must be a pair \(min, max\)"),
         ({"max_detour": 0.5}, "max_detour"),
     ],
 )

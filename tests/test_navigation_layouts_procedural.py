@@ -221,6 +221,21 @@ def test_a_forced_layout_outside_the_pool_raises():
         env.reset(seed=0, options={"layout": env.n_layouts})
 
 
+@pytest.mark.parametrize("layout", [1.5, 2.0, True, np.float64(3.0), "3"])
+def test_a_forced_layout_must_be_an_integer_and_is_refused_before_the_reset(layout):
+    env, twin = nav.ShortRangeNavEnv(), nav.ShortRangeNavEnv()
+    env.reset(seed=0)
+    twin.reset(seed=0)
+    with pytest.raises(ValueError, match=r"options\['layout'\] must be an integer layout index"):
+        env.reset(options={"layout": layout})
+    obs, info = env.reset()  # the refused call changed nothing: the next episode is the twin's
+    obs_twin, info_twin = twin.reset()
+    np.testing.assert_array_equal(obs, obs_twin)
+    assert info["layout"] == info_twin["layout"]
+    env.reset(seed=1, options={"layout": np.int64(7)})  # a numpy integer is an integer
+    assert env.layout_index == 7
+
+
 def test_the_default_is_still_the_fixed_pool():
     env = nav.ShortRangeNavEnv()
     assert env.layout_split is None and env.n_layouts == 16 and env.episodes_per_layout == 1

@@ -247,3 +247,18 @@ def test_validation_in_the_env_workers_is_the_validation_in_one_process():
         assert len(successes) == 5 and rate == sum(successes) / 5
     finally:
         env.close()
+
+
+def test_a_resume_with_other_settings_is_refused_naming_the_field(tmp_path):
+    from dataclasses import asdict, replace
+
+    from cso_tutorial.navigation.study import check_resume_spec
+
+    spec = RunSpec(env="simple", config="a2c_default", timesteps=400, n_envs=2)
+    (tmp_path / spec.name).mkdir()
+    (tmp_path / spec.name / "spec.json").write_text(json.dumps(asdict(spec)))
+    check_resume_spec(spec, tmp_path)  # the same run resumes
+    check_resume_spec(replace(spec, timesteps=800), tmp_path)  # and may train longer
+    with pytest.raises(ValueError, match="trained with n_envs = 2, this call asks for 4"):
+        check_resume_spec(replace(spec, n_envs=4), tmp_path)
+    check_resume_spec(spec, tmp_path / "elsewhere")  # nothing there to compare

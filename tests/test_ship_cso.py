@@ -66,3 +66,72 @@ def test_a_seed_fine_tuned_by_ppo_is_scored_by_its_ppo_validation(tmp_path):
     assert [r["shipped"] for r in rows] == ["True", "False"]
     assert [r["ppo_episodes"] for r in rows] == ["80", "80"]
     assert "PPO then fine-tuned the GNN residual" in (out / "README.md").read_text()
+
+
+def _three_runs(tmp_path) -> list[str]:
+    for seed, val in ((0, 600.0), (1, 550.0), (2, 650.0)):
+        _run(tmp_path / f"s{seed}", seed, val, float(seed))
+    return [str(tmp_path / f"s{k}") for k in range(3)]
+
+
+def _tree(folder) -> dict[str, bytes]:
+    return {
+        p.relative_to(folder).as_posix(): p.read_bytes() for p in folder.rglob("*") if p.is_file()
+    }
+
+
+def test_ship_cso_refuses_to_write_over_its_own_input_run(tmp_path, capsys):
+    runs = _three_runs(tmp_path)
+    before = _tree(tmp_path / "s1")
+    assert main(["ship-cso", *runs, "--out", runs[1]]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: --out:") and len(err.splitlines()) == 1
+    assert _tree(tmp_path / "s1") == before
+    # A folder around the runs is an input's parent: refused too, nothing deleted.
+    assert main(["ship-cso", *runs, "--out", str(tmp_path)]) == 2
+    assert "input" in capsys.readouterr().err and _tree(tmp_path / "s1") == before
+
+
+def test_ship_cso_refuses_a_non_empty_folder_it_did_not_make(tmp_path, capsys):
+    runs = _three_runs(tmp_path)
+    thesis = tmp_path / "thesis"
+    thesis.mkdir()
+    (thesis / "chapter1.tex").write_text("precious")
+    assert main(["ship-cso", *runs, "--out", str(thesis)]) == 2
+    err = capsys.readouterr().err
+    assert "is not empty (it holds chapter1.tex)" in err and "ship-cso" in err
+    assert _tree(thesis) == {"chapter1.tex": b"precious"}
+
+
+def test_a_rerun_removes_exactly_the_files_ship_cso_wrote(tmp_path):
+    runs = _three_runs(tmp_path)
+    out = tmp_path / "shipped"
+    assert main(["ship-cso", *runs, "--out", str(out)]) == 0
+    manifest = json.loads((out / ".cso-manifest.json").read_text())
+    assert manifest["command"] == "ship-cso"
+    assert set(manifest["files"]) == set(_tree(out)) - {".cso-manifest.json"}
+    assert "seeds/seed2/agent.pt" in manifest["files"]
+    (out / "notes.txt").write_text("mine")
+    (out / "seeds" / "seed2" / "mine.txt").write_text("mine too")
+    # Now only two seeds: seed 2's checkpoint goes, the user's files stay.
+    assert main(["ship-cso", *runs[:2], "--out", str(out)]) == 0
+    files = _tree(out)
+    assert files["notes.txt"] == b"mine" and files["seeds/seed2/mine.txt"] == b"mine too"
+    assert "seeds/seed2/agent.pt" not in files and "seeds/seed0/agent.pt" in files
+    assert sorted(json.loads((out / ".cso-manifest.json").read_text())["files"]) == sorted(
+        set(files) - {"notes.txt", "seeds/seed2/mine.txt", ".cso-manifest.json"}
+    )
+
+
+def test_the_shipped_checkpoint_folder_is_one_ship_cso_may_replace():
+    from cso_tutorial.files import ReplacedFolder
+    from cso_tutorial.settings import data_dir
+
+    folder = ReplacedFolder(data_dir() / "checkpoints" / "cso", "ship-cso")
+    listed = set(folder.old)
+    on_disk = {
+        p.relative_to(folder.folder).as_posix()
+        for p in folder.folder.rglob("*")
+        if p.is_file() and p.name != ".cso-manifest.json"
+    }
+    assert listed == on_disk

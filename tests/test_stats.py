@@ -158,3 +158,22 @@ def test_paired_table_against_cso_names_cso_as_the_baseline():
     assert table[("ans", "all")]["mean_diff"] == 30.0  # slower than CSO on both scenes
     assert table[("ans", "all")]["verdict"] == WORSE
     assert table[("greedy-info", "all")]["scenes"] == 1  # only the scene both ran
+
+
+def test_starts_pair_within_each_scene_not_across_the_run():
+    # Scene "a": the baseline ran start 0 only (a partial run); scene "b": both ran starts 0, 1.
+    # Pairing on the starts shared across the run ({0, 1}) would average the policy's "a" over
+    # both starts, (10 + 90) / 2 = 50, against the baseline's 10 at start 0 alone.
+    rows = [
+        {"policy": "p", "scene": "a", "seed": 0, "m": 10.0},
+        {"policy": "p", "scene": "a", "seed": 1, "m": 90.0},
+        {"policy": "b", "scene": "a", "seed": 0, "m": 10.0},
+        {"policy": "p", "scene": "b", "seed": 0, "m": 30.0},
+        {"policy": "p", "scene": "b", "seed": 1, "m": 50.0},
+        {"policy": "b", "scene": "b", "seed": 0, "m": 20.0},
+        {"policy": "b", "scene": "b", "seed": 1, "m": 20.0},
+    ]
+    d = paired_difference(iter(rows), "p", "b", "m")
+    # Per scene: "a" 10 - 10 = 0 (start 0 only), "b" 40 - 20 = 20: mean 10 (not (40 + 20) / 2).
+    assert d.n_scenes == 2 and d.mean == pytest.approx(10.0)
+    assert (d.lo, d.hi) == pytest.approx((0.0, 20.0))

@@ -35,7 +35,7 @@ import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from ..files import atomic_write_text, check_output_dir
+from ..files import ReplacedFolder, atomic_write_text, folder_lock
 from ..settings import data_dir, repo_root
 
 #: What the site needs beyond the course's own packages.
@@ -111,25 +111,21 @@ def run(args: argparse.Namespace) -> int:
     if args.timeout < 1:
         raise ValueError(f"--timeout must be at least 1 second, got {args.timeout}")
     _require_docs_packages()
-    out = check_site_dir(args.out)
-    work = out / WORK
+    site = check_site_dir(args.out)
     sources = select_notebooks(notebooks(), args.notebooks)
-    executed = execute_all(sources, work / "executed", args.jobs, args.timeout, args.force)
-    src = write_source_tree(work / "source", executed)
-    build_html(src, out, work)
-    print(f"site: {out / 'index.html'} ({len(sources)} notebooks)")
+    with folder_lock(site.folder, "book"):
+        work = site.folder / WORK
+        executed = execute_all(sources, work / "executed", args.jobs, args.timeout, args.force)
+        src = write_source_tree(work / "source", executed)
+        build_html(src, site, work)
+    print(f"site: {site.folder / 'index.html'} ({len(sources)} notebooks)")
     return 0
 
 
-def check_site_dir(path: str | Path) -> Path:
-    """``--out``: a new or empty folder, or one an earlier build made (a rebuild replaces it)."""
-    folder = Path(path)
-    if folder.is_dir() and any(folder.iterdir()) and not (folder / WORK).is_dir():
-        raise ValueError(
-            f"--out: {folder} is not empty and holds no earlier site (no {WORK} folder in it); "
-            "the build replaces its folder's contents, so give a new or empty folder"
-        )
-    return check_output_dir(folder)
+def check_site_dir(path: str | Path) -> ReplacedFolder:
+    """``--out``: a new or empty folder, or one an earlier build made (its manifest lists the
+    site's files, which a rebuild replaces; a file a user added there stays)."""
+    return ReplacedFolder(path, "book", keep=(WORK,))
 
 
 # -- 1. execution ---------------------------------------------------------------------------
@@ -481,14 +477,17 @@ def write_source_tree(src: Path, executed: list[Path]) -> Path:
     return src
 
 
-def build_html(src: Path, out: Path, work: Path) -> None:
-    """Run Sphinx's HTML builder from ``src``, from scratch, and put the site in ``out``.
+def build_html(src: Path, site: ReplacedFolder, work: Path) -> None:
+    """Run Sphinx's HTML builder from ``src``, from scratch, and put the site in ``site``.
 
     Sphinx writes into ``work/html`` (MyST-NB keeps its own files beside that folder, inside the
-    working folder) and the finished pages then replace everything in ``out`` but the working
-    folder: a failed build leaves the previous site as it was. From scratch, because Sphinx's
-    incremental build keeps a source page whose module did not change, even when the theme's
-    settings did.
+    working folder) and the finished pages then replace the previous build's files (those its
+    manifest lists; nothing else in the folder is touched): a failed build leaves the previous
+    site as it was. From scratch, because Sphinx's incremental build keeps a source page whose
+    module did not change, even when the theme's settings did.
+
+    Raises:
+        ValueError: Sphinx failed, or :func:`replace_site` refused.
     """
     from sphinx.cmd.build import build_main
 
@@ -498,8 +497,25 @@ def build_html(src: Path, out: Path, work: Path) -> None:
     code = build_main(["-b", "html", "-q", "-d", str(doctrees), str(src), str(html)])
     if code:
         raise ValueError(f"Sphinx failed (exit {code}) on the source in {src}; see above")
-    for entry in out.iterdir():
-        if entry.name != WORK:
-            shutil.rmtree(entry) if entry.is_dir() else entry.unlink()
-    for entry in html.iterdir():
-        shutil.move(str(entry), str(out / entry.name))
+    replace_site(html, site)
+
+
+def replace_site(html: Path, site: ReplacedFolder) -> None:
+    """Move the built pages in ``html`` into ``site`` in place of the previous build's files.
+
+    Raises:
+        ValueError: a new page would overwrite a file that no build wrote (naming it), before the
+            previous site is touched.
+    """
+    pages = sorted(p.relative_to(html) for p in html.rglob("*") if p.is_file())
+    built_before = set(site.old)
+    for page in pages:
+        if (site.folder / page).exists() and page.as_posix() not in built_before:
+            raise ValueError(
+                f"--out: {site.folder / page} was not written by an earlier build; the new site "
+                "would overwrite it, so move it away or give another folder"
+            )
+    site.clear()
+    for page in pages:
+        os.replace(html / page, site.path(page))
+    site.commit()

@@ -17,10 +17,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import time
 from pathlib import Path
 
-from ..files import atomic_write_text, check_output_dir
+from ..files import atomic_write_text, check_output_dir, folder_lock
 from .explore import add_sensor_argument
 from .provenance import command_line
 
@@ -82,6 +83,8 @@ def check_counts(args: argparse.Namespace) -> None:
 
 #: Names ``--checkpoint`` registered in this process, and their folders.
 _CHECKPOINTS: dict[str, str] = {}
+#: A policy name ``--checkpoint`` accepts: it names files in ``--out``, so it is no path.
+NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]*")
 
 
 def register_checkpoints(specs: list[str] | None) -> list[str]:
@@ -89,8 +92,9 @@ def register_checkpoints(specs: list[str] | None) -> list[str]:
     ``DIR`` under the name ``NAME``; returns the names.
 
     Raises:
-        ValueError: a spec without ``=``, an empty or already registered name (other than by an
-            earlier spec), or a folder without a checkpoint, before any episode runs.
+        ValueError: a spec without ``=``, a name that is not an identifier (letters, digits,
+            ``-`` and ``_``, a letter or digit first), an already registered name (other than by
+            an earlier spec), or a folder without a checkpoint, before any episode runs.
     """
     import functools
 
@@ -102,6 +106,11 @@ def register_checkpoints(specs: list[str] | None) -> list[str]:
         name, sep, folder = spec.partition("=")
         if not sep or not name or not folder:
             raise ValueError(f"--checkpoint must be NAME=DIR, got {spec!r}")
+        if not NAME.fullmatch(name):
+            raise ValueError(
+                f"--checkpoint {spec}: the name {name!r} must be letters, digits, '-' and '_' "
+                "(a letter or digit first): it names the policy's files in --out"
+            )
         again = _CHECKPOINTS.get(name) == str(Path(folder).resolve())  # same call, same process
         if (name in POLICIES and not again) or name in names:
             raise ValueError(f"--checkpoint: the name {name!r} is taken; choose another")
@@ -118,7 +127,10 @@ def evaluate(args: argparse.Namespace) -> int:
     from ..evaluation.runner import (
         check_folder_sensor,
         check_results_folder,
+        check_settings,
+        drop_policies,
         make_tasks,
+        run_settings,
         run_tasks,
     )
     from ..exploration.policies import policy_names
@@ -147,23 +159,35 @@ def evaluate(args: argparse.Namespace) -> int:
         args.sensor,
         coverage_goal=args.coverage_goal,
     )
+    settings = run_settings(tasks)  # loads every checkpoint: a bad one fails before any work
     out = check_output_dir(args.out, "--out")  # after the inputs: a typo leaves no folder
     check_results_folder(out)
     check_folder_sensor(out, args.sensor)
-    if args.replace:
-        from ..evaluation.runner import drop_policies
+    unknown = sorted(set(args.replace or ()) - set(policies))
+    if unknown:
+        raise ValueError(f"--replace {unknown}: not among the policies evaluated now")
+    check_settings(out, settings, ignore_policies=args.replace or ())
+    with folder_lock(out, "evaluate"):
+        if args.replace:
+            dropped = drop_policies(out, args.replace)
+            print(f"--replace: dropped {dropped} earlier episodes of {', '.join(args.replace)}")
+        t0 = time.perf_counter()
+        ran = run_tasks(tasks, out, workers=args.workers, settings=settings)
+        wall = time.perf_counter() - t0
+        files = write_report(out)
+        if not args.no_gifs:
+            files += write_gifs(tasks, out, policies)
+        write_run_record(args, out, policies, split, tasks, ran, wall)
+    print(f"{ran} episodes run ({len(tasks) - ran} already done) in {wall:.0f} s")
+    print((out / "by_category.md").read_text())
+    print((out / "planning_time.md").read_text())
+    for f in files:
+        print(f"wrote {f}")
+    return 0
 
-        unknown = sorted(set(args.replace) - set(policies))
-        if unknown:
-            raise ValueError(f"--replace {unknown}: not among the policies evaluated now")
-        dropped = drop_policies(out, args.replace)
-        print(f"--replace: dropped {dropped} earlier episodes of {', '.join(args.replace)}")
-    t0 = time.perf_counter()
-    ran = run_tasks(tasks, out, workers=args.workers)
-    wall = time.perf_counter() - t0
-    files = write_report(out)
-    if not args.no_gifs:
-        files += write_gifs(tasks, out, policies)
+
+def write_run_record(args, out: Path, policies, split, tasks, ran: int, wall: float) -> None:
+    """``out/run.json``: this command and what it ran, after the earlier runs' records."""
     meta = {
         "command": command_line(args),
         "policies": list(policies),
@@ -181,12 +205,6 @@ def evaluate(args: argparse.Namespace) -> int:
     }
     meta["runs"] = previous_runs(out) + [dict(meta)]
     atomic_write_text(out / "run.json", json.dumps(meta, indent=2) + "\n")
-    print(f"{ran} episodes run ({len(tasks) - ran} already done) in {wall:.0f} s")
-    print((out / "by_category.md").read_text())
-    print((out / "planning_time.md").read_text())
-    for f in files:
-        print(f"wrote {f}")
-    return 0
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -21,7 +21,13 @@ import csv
 import json
 from pathlib import Path
 
-from ..files import atomic_open, atomic_savefig, atomic_write_text, check_output_dir
+from ..files import (
+    atomic_open,
+    atomic_savefig,
+    atomic_write_text,
+    check_output_dir,
+    folder_lock,
+)
 from ..world.generate import CATEGORIES
 from ..world.robots import LIMO
 from .maps import DEFAULT_MAP, add_map_arguments, plan_from_args
@@ -202,9 +208,10 @@ def print_summary(s: dict, name: str, plan, files: list[Path]) -> None:
 
 def explore(args: argparse.Namespace) -> int:
     name, plan, out = check_inputs(args)
-    result = run_measured_episode(name, plan, args)
-    summary = episode_summary(result, plan, args)
-    files = write_outputs(result, summary, name, plan, out)
+    with folder_lock(out, "explore"):  # two runs into one folder: the second is refused
+        result = run_measured_episode(name, plan, args)
+        summary = episode_summary(result, plan, args)
+        files = write_outputs(result, summary, name, plan, out)
     print_summary(summary, name, plan, files)
     return 0
 

@@ -9,7 +9,9 @@ as the run recorded it) is lowest, and writes ``--out``:
 * ``seeds/seed<k>/`` for every other seed (``config.json`` and ``agent.pt``), so that every seed
   can be evaluated on the test scenes (``evaluate --checkpoint cso-seed<k>=...``);
 * ``seeds.csv``: per seed, its blend weights, validation score, decisions and wall time;
-* ``README.md``: the card, generated from those files (the exact command, what was picked, how).
+* ``README.md``: the card, generated from those files (the exact command, what was picked, how);
+* ``.cso-manifest.json``: every file above. A rerun removes exactly those files; a non-empty
+  ``--out`` without it, or one of the runs themselves, is refused before any work.
 
 Test scenes are not read: the pick is made before any test episode runs.
 """
@@ -22,7 +24,7 @@ import json
 import shutil
 from pathlib import Path
 
-from ..files import atomic_write_text, check_output_dir
+from ..files import ReplacedFolder, atomic_open, atomic_path, atomic_write_text, folder_lock
 
 LOGS = ("search_log.csv", "dagger_log.csv", "train_log.csv", "episodes.csv")
 SEED_COLUMNS = ["seed", "weight_info", "weight_dist", "val_steps_to_95", "decisions", "wall_s"]
@@ -133,34 +135,39 @@ def ship_cso(args: argparse.Namespace) -> int:
     for run in runs:
         if not (run / "config.json").is_file():
             raise ValueError(f"{run}: not a finished train-cso run (no config.json)")
+    # Before any work: the folder is new, empty or an earlier ship-cso's, and none of the runs.
+    out = ReplacedFolder(args.out, "ship-cso", inputs=tuple(runs))
     rows = [seed_row(run) for run in runs]
     seeds = [r["seed"] for r in rows]
     if len(set(seeds)) != len(seeds):
         raise ValueError(f"ship-cso: two runs share a training seed ({seeds})")
     best = min(range(len(rows)), key=lambda k: (rows[k]["val_steps_to_95"], rows[k]["seed"]))
     rows[best]["shipped"] = True
-    out = check_output_dir(args.out, "--out")
-    if out.exists():
-        shutil.rmtree(out)
-    out.mkdir(parents=True)
-    for name in ("config.json", "agent.pt", *LOGS):
-        if (runs[best] / name).is_file():
-            shutil.copy2(runs[best] / name, out / name)
-    for k, run in enumerate(runs):
-        if k != best:
-            target = out / "seeds" / f"seed{rows[k]['seed']}"
-            target.mkdir(parents=True)
-            for name in ("config.json", "agent.pt"):
-                shutil.copy2(run / name, target / name)
-    with (out / "seeds.csv").open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=SEED_COLUMNS)
-        w.writeheader()
-        w.writerows(rows)
-    atomic_write_text(out / "README.md", card(rows, rows[best]))
-    print(f"shipped seed {rows[best]['seed']} to {out}; seeds.csv:")
+    with folder_lock(out.folder, "ship-cso"):
+        out.clear()
+        for name in ("config.json", "agent.pt", *LOGS):
+            if (runs[best] / name).is_file():
+                _copy(runs[best] / name, out.path(name))
+        for k, run in enumerate(runs):
+            if k != best:
+                for name in ("config.json", "agent.pt"):
+                    _copy(run / name, out.path(f"seeds/seed{rows[k]['seed']}/{name}"))
+        with atomic_open(out.path("seeds.csv"), "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=SEED_COLUMNS)
+            w.writeheader()
+            w.writerows(rows)
+        atomic_write_text(out.path("README.md"), card(rows, rows[best]))
+        out.commit()
+    print(f"shipped seed {rows[best]['seed']} to {out.folder}; seeds.csv:")
     for r in rows:
         print({k: v for k, v in r.items() if k != "command"})
     return 0
+
+
+def _copy(source: Path, target: Path) -> None:
+    """Copy ``source`` to ``target`` whole or not at all."""
+    with atomic_path(target) as tmp:
+        shutil.copy2(source, tmp)
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -16,11 +16,13 @@ import argparse
 import json
 import sys
 import time
+from dataclasses import asdict
 from pathlib import Path
 
-from ..files import atomic_savefig, atomic_write_text, check_output_dir
+from ..files import atomic_savefig, atomic_write_text, check_output_dir, folder_lock
 from ..navigation.guide import GUIDES
 from ..navigation.observations import GOAL_BEARINGS, LIDAR_SCALES
+from ..navigation.runfiles import RunFile
 from ..navigation.study import (
     ALGO_CONFIGS,
     DEFAULT_CONFIGS,
@@ -31,6 +33,9 @@ from ..navigation.study import (
     SUCCESS_UP,
     SUCCESS_WINDOW,
     RunSpec,
+    check_output_file,
+    check_resume_spec,
+    read_run_spec,
     ship_best_model,
     train_run,
 )
@@ -88,9 +93,46 @@ def _option_argv(spec: dict) -> list:
     return argv
 
 
+#: ``(args attribute, flag, value when off)`` of the ``study`` options that apply to the
+#: complex env only: left off the simple runs of a call that trains both envs, refused in a call
+#: without the complex env (where they would change nothing).
+COMPLEX_ONLY = (
+    ("curriculum", "--curriculum", False),
+    ("layouts", "--layouts", "fixed"),
+    ("episodes_per_layout", "--episodes-per-layout", 1),
+    ("lidar", "--lidar", "linear"),
+    ("guide", "--guide", "none"),
+    ("batched_env", "--batched-env", False),
+)
+
+
+def check_study_args(args: argparse.Namespace) -> None:
+    """Refuse a ``study`` call that would train nothing (``--seeds`` below 1) or ignore an
+    option it was given (a complex-env option without ``--env complex``).
+
+    Raises:
+        ValueError: Naming the option.
+    """
+    if args.seeds < 1:
+        raise ValueError(
+            f"--seeds must be >= 1 (the number of seeds per configuration, 0..N-1), got "
+            f"{args.seeds}"
+        )
+    if "complex" in args.env:
+        return
+    for attr, flag, off in COMPLEX_ONLY:
+        if getattr(args, attr) != off:
+            raise ValueError(
+                f"{flag} applies to --env complex only; this call trains --env "
+                f"{' '.join(args.env)}: add complex or leave {flag} out"
+            )
+
+
 def study_specs(args: argparse.Namespace) -> list[RunSpec]:
-    """Every run of a ``study`` call, built (and so checked) before the first one trains.
-    Options that apply to the complex env only are left off for the simple env."""
+    """Every run of a ``study`` call, built (and so checked, :func:`check_study_args` first)
+    before the first one trains. Options that apply to the complex env only are left off for
+    the simple env."""
+    check_study_args(args)
     specs = []
     for env in args.env:
         complex_only = env == "complex"
@@ -132,18 +174,45 @@ def study_specs(args: argparse.Namespace) -> list[RunSpec]:
     return specs
 
 
-def write_study_commands(out: Path) -> Path:
-    """Regenerate ``out/commands.txt`` from the run folders: for every run (``*/spec.json``),
-    the command that trains it and its training wall time (``eval.json``)."""
+def study_command_entries(out: Path) -> list[tuple[str, float | None]]:
+    """``(entry, wall time)`` of every run below ``out`` (``*/spec.json``): the command that
+    trains it, after a comment with its name, and its training wall time (``eval.json``).
+
+    Raises:
+        ValueError: A ``spec.json`` or ``eval.json`` with a bad or missing field (named).
+    """
     entries = []
     for spec_path in sorted(out.glob("*/spec.json")):
-        spec = json.loads(spec_path.read_text())
+        spec = asdict(read_run_spec(spec_path))
         eval_path = spec_path.parent / "eval.json"
         wall = (
-            json.loads(eval_path.read_text()).get("train_wall_s") if eval_path.is_file() else None
+            RunFile.read(eval_path).number("train_wall_s", 0.0, default=None)
+            if eval_path.is_file()
+            else None
         )
         entries.append((f"# {spec_path.parent.name}\n" + run_command(spec, out), wall))
-    return write_command_log(out, entries)
+    return entries
+
+
+def write_study_commands(out: Path) -> Path:
+    """Regenerate ``out/commands.txt`` from the run folders (:func:`study_command_entries`)."""
+    return write_command_log(out, study_command_entries(out))
+
+
+def check_run_files(out: Path) -> None:
+    """Read and check every run's ``spec.json``, ``eval.json`` and ``bc.json`` below ``out`` as
+    the study report does (:func:`write_study_report`), writing nothing: a malformed one fails
+    here, before anything is trained or written.
+
+    Raises:
+        ValueError: Naming the file and the field.
+    """
+    from ..evaluation.nav_protocol import protocol_rows
+    from ..navigation.report import eval_table
+
+    study_command_entries(out)
+    eval_table(out)
+    protocol_rows(out)
 
 
 #: The gap follower's per-episode test-split results (``nav-baseline``), paired in the protocol.
@@ -163,10 +232,11 @@ def write_study_report(out: Path, baseline: Path | None = None) -> list[Path]:
     configurations over seeds, paired against the gap follower's episodes ``baseline``, default
     :data:`BASELINE_EPISODES` when it exists, and against the guided follower's episodes beside
     it, :func:`guided_episodes_of`), ``curves_<env>.png`` and ``commands.txt``, all from the run
-    folders."""
+    folders, every one of which is checked first (:func:`check_run_files`)."""
     from ..evaluation.nav_protocol import write_protocol
     from ..navigation.report import eval_table, plot_curves
 
+    check_run_files(out)
     files = [atomic_write_text(out / "results.md", eval_table(out))]
     baseline = BASELINE_EPISODES if baseline is None else Path(baseline)
     files += write_protocol(
@@ -191,6 +261,8 @@ def _close(fig) -> None:
 
 def study(args: argparse.Namespace) -> int:
     if args.report_only:
+        if not str(args.out).strip():
+            raise ValueError("--out: an empty path; give the study folder to report on")
         out = Path(args.out)
         if not out.is_dir():
             raise FileNotFoundError(f"--out: no study folder {out} to report on")
@@ -200,18 +272,24 @@ def study(args: argparse.Namespace) -> int:
         return 0
     specs = study_specs(args)  # a bad option fails here, before anything is written
     out = check_output_dir(args.out)
+    check_run_files(out)  # the runs already there, which the report at the end reads
+    if args.resume:
+        for spec in specs:
+            check_resume_spec(spec, out)
     t0 = time.perf_counter()
-    for spec in specs:
-        train_run(spec, out, resume=args.resume, progress_bar=args.progress)
-    wall = time.perf_counter() - t0
-    files = write_study_report(out)
+    with folder_lock(out, "study"):  # a second study into the folder is refused at once
+        for spec in specs:
+            train_run(spec, out, resume=args.resume, progress_bar=args.progress)
+        wall = time.perf_counter() - t0
+        files = write_study_report(out)
     print((out / "protocol.md").read_text())
     print(f"wrote {', '.join(str(f) for f in files)} ({wall:.0f} s)")
     return 0
 
 
 def ship_model(args: argparse.Namespace) -> int:
-    card = ship_best_model(args.results, args.out, reward=args.reward)
+    out = check_output_file(args.out)  # before the re-measuring episodes
+    card = ship_best_model(args.results, out, reward=args.reward)
     print(
         f"{args.out}: {card['run']} ({card['timesteps']} steps), success "
         f"{card['success_rate_100']:.2f} on 100 seeded test episodes, "
@@ -231,8 +309,7 @@ def baseline(args: argparse.Namespace) -> int:
 
     if args.episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
-    path = Path(args.out)
-    check_output_dir(path.parent, option="--out (its folder)")
+    path = check_output_file(args.out)  # before the episodes
     last = EVAL_SEED0 + args.episodes - 1
     out: dict = {"policy": "GapFollower()", "seeds": f"{EVAL_SEED0}..{last}"}
     seeds = range(EVAL_SEED0, EVAL_SEED0 + args.episodes)

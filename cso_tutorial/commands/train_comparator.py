@@ -18,7 +18,7 @@ import importlib
 import math
 from pathlib import Path
 
-from ..files import check_output_dir
+from ..files import check_output_dir, folder_lock
 from .provenance import canonical_argv, command_line
 
 #: name -> (module, train function); the module also has ``default_ppo`` and ``KIND``.
@@ -90,18 +90,19 @@ def train_comparator_command(args: argparse.Namespace) -> int:
         )
     check_output_dir(out, "--out")
     command = args.command or recorded_command(args)
-    result = getattr(module, function)(
-        args.episodes,
-        args.seed,
-        out,
-        args.workers,
-        episodes_per_update=args.episodes_per_update,
-        max_local_steps=args.max_local_steps,
-        sensor=args.sensor,
-        ppo=ppo,
-        progress=not args.no_progress,
-        command=command,
-    )
+    with folder_lock(out, "train-comparator"):  # a second run into the folder is refused
+        result = getattr(module, function)(
+            args.episodes,
+            args.seed,
+            out,
+            args.workers,
+            episodes_per_update=args.episodes_per_update,
+            max_local_steps=args.max_local_steps,
+            sensor=args.sensor,
+            ppo=ppo,
+            progress=not args.no_progress,
+            command=command,
+        )
     print(f"wrote {result} ({args.name}, {args.episodes} episodes, seed {args.seed})")
     return 0
 

@@ -15,7 +15,7 @@ from pathlib import Path
 from ..cso.prior import PRIORS
 from ..cso.train import CRITIC_INPUTS, TrainConfig, stored_config, train
 from ..exploration.env import REGIMES, REWARDS
-from ..files import check_output_dir
+from ..files import check_output_dir, folder_lock
 from .provenance import command_line
 
 
@@ -91,11 +91,12 @@ def train_cso(args: argparse.Namespace) -> int:
         if getattr(config, name) < 1:
             flag = "--" + name.replace("_", "-")
             raise ValueError(f"{flag} must be >= 1, got {getattr(config, name)}")
-    check_output_dir(args.out, "--out")
+    folder = check_output_dir(args.out, "--out")
     command = args.command or command_line(args)
-    out = train(
-        config, args.out, resume=args.resume, progress=not args.no_progress, command=command
-    )
+    with folder_lock(folder, "train-cso"):  # a second run into the folder is refused at once
+        out = train(
+            config, args.out, resume=args.resume, progress=not args.no_progress, command=command
+        )
     best = json.loads((out / "config.json").read_text())
     score = best.get("val_auc")
     if score is None:

@@ -41,7 +41,6 @@ One protocol for every short-range navigation result (``study --report-only`` wr
 from __future__ import annotations
 
 import csv
-import json
 import math
 import re
 from collections import defaultdict
@@ -50,6 +49,9 @@ from pathlib import Path
 import numpy as np
 
 from ..navigation.envs import GOAL_RADIUS
+from ..navigation.guide import GUIDES
+from ..navigation.runfiles import CHECKPOINTS, RunFile
+from ..navigation.study import ENVS, LAYOUTS
 from .report import read_csv
 from .stats import bootstrap_interval, verdict
 
@@ -114,44 +116,65 @@ def t_interval(values, level: float = 0.95) -> tuple[float, float, float]:
     return m, m - half, m + half
 
 
+def _train_wall_s(rep: RunFile) -> float:
+    """``train_wall_s``: >= 0, and > 0 for a run that trained (the speed column divides by it)."""
+    wall = rep.number("train_wall_s", minimum=0.0)
+    if wall == 0 and rep.integer("timesteps") > 0:
+        raise rep.error("train_wall_s", "must be > 0 for a run of more than 0 steps")
+    return wall
+
+
 def run_record(run_dir: Path) -> dict:
     """One finished run: its spec, the chosen checkpoint and its test summaries and episodes.
 
     ``unseen``: the summary on unseen layouts (the test split for procedural runs, the held-out
     pool for fixed-pool runs); ``episodes``: that evaluation's per-episode rows when the run
     wrote them (procedural runs), else None.
+
+    Raises:
+        ValueError: ``eval.json``, ``spec.json`` or ``bc.json`` is not valid JSON or lacks a
+            field the table reads, or holds one of the wrong kind (the message names the file
+            and the field).
     """
     run_dir = Path(run_dir)
-    rep = json.loads((run_dir / "eval.json").read_text())
-    spec = json.loads((run_dir / "spec.json").read_text())
-    chosen = rep.get("selection", {}).get("chosen", "model.zip")
+    rep = RunFile.read(run_dir / "eval.json")
+    spec = RunFile.read(run_dir / "spec.json")
+    env = spec.choice("env", ENVS)
+    procedural = spec.choice("layouts", LAYOUTS, default="fixed") == "procedural"
+    chosen = rep.section("selection", default={}).choice("chosen", CHECKPOINTS, "model.zip")
     prefix = "best_" if chosen == "best_model.zip" else ""
-    procedural = spec.get("layouts") == "procedural"
-    if procedural or spec["env"] != "complex":
-        unseen = rep[f"{prefix}eval"]
-        unseen_st = rep.get(f"{prefix}eval_stochastic", {})
-    else:
-        unseen = rep[f"{prefix}eval_heldout_layouts"]
-        unseen_st = rep.get(f"{prefix}eval_heldout_layouts_stochastic", {})
+    unseen_key = (
+        f"{prefix}eval" if procedural or env != "complex" else f"{prefix}eval_heldout_layouts"
+    )
     episodes_file = run_dir / ("best_eval_episodes.csv" if prefix else "eval_episodes.csv")
     episodes = read_csv(episodes_file) if procedural and episodes_file.is_file() else None
-    warm = 0
-    if (run_dir / "bc.json").is_file():
-        bc = json.loads((run_dir / "bc.json").read_text())
-        warm = int(bc.get("env_steps", bc["samples"]))  # one round: every sample is a step
     return {
         "run": run_dir.name,
-        "spec": spec,
-        "report": rep,
+        "spec": spec.data,
+        "report": rep.data,
+        "env": env,
+        "guide": spec.choice("guide", GUIDES, default="none"),
+        "timesteps": rep.integer("timesteps"),
+        "train_wall_s": _train_wall_s(rep),
         "chosen": chosen,
         "layouts": "test split"
         if procedural
-        else ("held-out pool" if spec["env"] == "complex" else "room"),
-        "unseen": unseen,
-        "unseen_stochastic": unseen_st,
+        else ("held-out pool" if env == "complex" else "room"),
+        "unseen": rep.summary(unseen_key),
+        "unseen_stochastic": rep.summary(f"{unseen_key}_stochastic", ("success_rate",), {}),
         "episodes": episodes,
-        "warm_start_steps": warm,
+        "warm_start_steps": _warm_start_steps(run_dir / "bc.json"),
     }
+
+
+def _warm_start_steps(path: Path) -> int:
+    """The env steps of a run's behaviour-cloning warm start (``bc.json``: ``env_steps``, or
+    ``samples`` in a file of one round, where every sample is a step); 0 without the file."""
+    if not path.is_file():
+        return 0
+    bc = RunFile.read(path)
+    steps = bc.integer("env_steps", default=None)
+    return bc.integer("samples") if steps is None else steps
 
 
 def path_ratio_of(rows: list[dict]) -> float:
@@ -197,15 +220,13 @@ def protocol_rows(
         mean, lo, hi = t_interval(succ)
         row = {
             "configuration": config,
-            "env": recs[0]["spec"]["env"],
+            "env": recs[0]["env"],
             "seeds": len(recs),
-            "steps": int(np.mean([r["report"]["timesteps"] for r in recs])),
+            "steps": int(np.mean([r["timesteps"] for r in recs])),
             "warm_start_steps": int(np.mean([r["warm_start_steps"] for r in recs])),
-            "train_wall_s": round(float(np.mean([r["report"]["train_wall_s"] for r in recs])), 1),
+            "train_wall_s": round(float(np.mean([r["train_wall_s"] for r in recs])), 1),
             "steps_per_s": round(
-                float(
-                    np.mean([r["report"]["timesteps"] / r["report"]["train_wall_s"] for r in recs])
-                )
+                float(np.mean([r["timesteps"] / r["train_wall_s"] for r in recs]))
             ),
             "layouts": recs[0]["layouts"],
             "success": round(mean, 4),
@@ -233,7 +254,7 @@ def protocol_rows(
         if all(e is not None for e in eps):
             row["path_ratio"] = round(path_ratio_of([e for rows in eps for e in rows]), 4)
             row.update(_against(eps, base, _PLAIN_KEYS))
-            guide = recs[0]["spec"].get("guide", "none")
+            guide = recs[0]["guide"]
             row.update(
                 _against(eps, guided["map_route" if guide == "map_route" else "map"], _GUIDED_KEYS)
             )

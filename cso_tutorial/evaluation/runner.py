@@ -34,6 +34,18 @@ left: the coverage *at the step budget*. A goal other than the default is part o
 (``...__steps-<budget>__goal-<g>__<seed>``; default keys are unchanged), and one results folder
 holds one goal (:func:`run_tasks` refuses to mix them).
 
+Settings that cannot mix: besides the key, ``settings.json`` records what else an episode depends
+on (:func:`run_settings`): the step budget, the regime, the coverage goal, the package version,
+the content id of every scene's map and a hash of every learned policy's checkpoint
+(:func:`policy_fingerprint`). A resume whose settings differ from the folder's is refused before
+any episode runs, naming the setting and both values (:func:`check_settings`): another
+``--max-steps``, a map edited under the same name or a retrained checkpoint under the same
+policy name would otherwise average old and new episodes into one table. Folders written before
+``settings.json`` existed are checked against what their rows record.
+
+One writer: :func:`run_tasks` holds the folder (:func:`~cso_tutorial.files.folder_lock`), so a
+second run into the same folder is refused at once instead of losing rows.
+
 Regimes: every task of a run has one regime (``sensor``: ``lidar``, the CSO paper's real robot,
 or ``depth``, our stand-in for its simulated experiments; see
 :data:`~cso_tutorial.exploration.env.REGIMES`). It is a column of ``episodes.csv``, not part of
@@ -46,6 +58,7 @@ from __future__ import annotations
 import csv
 import hashlib
 import io
+import json
 import multiprocessing as mp
 import os
 from collections.abc import Iterable, Sequence
@@ -55,10 +68,11 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .. import __version__
 from ..exploration import make_config, make_policy, run_episode
 from ..exploration.env import REGIMES, ExplorationEnv, start_pose
 from ..exploration.policies import check_policy_name
-from ..files import atomic_open
+from ..files import atomic_open, atomic_write_text, folder_lock
 from ..world.floorplan import FloorPlan
 from ..world.generate import generate_floorplan
 from ..world.mapio import load_map
@@ -429,6 +443,141 @@ def check_folder_sensor(out: Path, sensor: str) -> None:
         )
 
 
+#: The file of a results folder that records the settings its episodes were run with.
+SETTINGS_FILE = "settings.json"
+#: Settings one results folder holds a single value of (:func:`run_settings`).
+FOLDER_SETTINGS = ("max_steps", "sensor", "coverage_goal", "version")
+
+
+def policy_fingerprint(name: str) -> str:
+    """What a policy's episodes depend on beyond its name: ``built-in`` for a policy without a
+    checkpoint, else ``sha-`` and 12 hex digits of the SHA-256 of its checkpoint's
+    ``config.json`` and weight files (``*.pt`` but the optimiser's ``train_state.pt``).
+
+    The policy is made once here, so a checkpoint that does not load fails now, before any
+    episode runs.
+    """
+    folder = getattr(make_policy(name, seed=0), "checkpoint", None)
+    if folder is None:
+        return "built-in"
+    h = hashlib.sha256()
+    files = [Path(folder) / "config.json", *sorted(Path(folder).glob("*.pt"))]
+    for path in files:
+        if path.name != "train_state.pt" and path.is_file():
+            h.update(path.name.encode() + b"\0" + path.read_bytes())
+    return f"sha-{h.hexdigest()[:12]}"
+
+
+def run_settings(tasks: Sequence[Task], fingerprints: dict[str, str] | None = None) -> dict:
+    """The settings ``tasks`` run with: one value each of :data:`FOLDER_SETTINGS`, the map id
+    of every map file (by its path as given) or generated scene (by name), and the fingerprint
+    of every policy (:func:`policy_fingerprint`, computed here unless given).
+
+    Raises:
+        ValueError: the tasks mix budgets.
+    """
+    budgets = {t.max_steps for t in tasks}
+    if len(budgets) > 1:
+        raise ValueError("run_tasks: the tasks mix step budgets; one folder holds one budget")
+    policies = sorted({t.policy for t in tasks})
+    given = fingerprints or {}
+    return {
+        "max_steps": next(iter(budgets), None),
+        "sensor": tasks[0].sensor if tasks else None,
+        "coverage_goal": tasks[0].coverage_goal if tasks else None,
+        "version": __version__,
+        "maps": {t.map_path or t.scene: t.map_id for t in tasks},
+        "policies": {p: given.get(p) or policy_fingerprint(p) for p in policies},
+    }
+
+
+def recorded_settings(out: Path) -> dict | None:
+    """The settings of the episodes already in ``out``: its ``settings.json``, or for a folder
+    written before that file existed, what its rows record (budget, regime, goal, map ids; no
+    version or policy fingerprints). None when the folder holds no episode.
+
+    Raises:
+        ValueError: ``settings.json`` is unreadable or malformed, naming the file and field.
+    """
+    path = Path(out) / SETTINGS_FILE
+    if path.is_file():
+        return _read_settings(path)
+    if _csv_header(Path(out) / "episodes.csv") is None:
+        return None
+    check_results_folder(out)
+    with (Path(out) / "episodes.csv").open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        return None
+    held: dict = {"maps": {}, "policies": {}}
+    budgets = {int(r["max_steps"]) if r["max_steps"] else None for r in rows}
+    goals = {key_goal(r["key"]) for r in rows}
+    for field, values in (("max_steps", budgets), ("sensor", {r["sensor"] for r in rows})):
+        held[field] = next(iter(values)) if len(values) == 1 else sorted(values, key=str)
+    held["coverage_goal"] = next(iter(goals)) if len(goals) == 1 else sorted(goals, key=str)
+    for r in rows:
+        held["maps"].setdefault(r["map_path"] or r["scene"], r["map_id"])
+    return held
+
+
+def _read_settings(path: Path) -> dict:
+    try:
+        held = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as err:
+        raise ValueError(f"{path}: not readable JSON ({err})") from None
+    if not isinstance(held, dict):
+        raise ValueError(f"{path}: must hold a JSON object, not {type(held).__name__}")
+    for field in ("maps", "policies"):
+        if not isinstance(held.get(field), dict):
+            raise ValueError(f"{path}: field {field!r} must be an object of names to ids")
+    return held
+
+
+def check_settings(out: Path, settings: dict, ignore_policies: Sequence[str] = ()) -> None:
+    """Refuse to add episodes run with ``settings`` to ``out`` when its episodes were run with
+    other ones (:func:`recorded_settings`); the policies in ``ignore_policies`` are about to be
+    dropped (``--replace``) and are not compared.
+
+    Raises:
+        ValueError: naming the folder, the setting and both values.
+    """
+    held = recorded_settings(out)
+    if held is None:
+        return
+    for field in FOLDER_SETTINGS:
+        if field in held and held[field] != settings[field]:
+            _refuse(out, field, held[field], settings[field])
+    for group, what in (("maps", "the map id of"), ("policies", "the checkpoint of policy")):
+        for name, value in settings[group].items():
+            old = held[group].get(name)
+            if old is not None and old != value and name not in ignore_policies:
+                _refuse(out, f"{what} {name!r}", old, value)
+
+
+def _refuse(out: Path, setting: str, held, asked) -> None:
+    raise ValueError(
+        f"{Path(out)}: its episodes were run with {setting} = {_shown(held)}, this run has "
+        f"{_shown(asked)}: one results folder holds one setting; evaluate into another --out "
+        "folder (or --replace the policy whose checkpoint changed)"
+    )
+
+
+def _shown(value) -> str:
+    return "the default" if value is None else json.dumps(value)
+
+
+def write_settings(out: Path, settings: dict, drop_policies: Sequence[str] = ()) -> Path:
+    """Record ``settings`` in ``out/settings.json``, merged with what it held (the maps and
+    policies of earlier runs stay, but those in ``drop_policies``)."""
+    held = recorded_settings(out) or {"maps": {}, "policies": {}}
+    merged = {**held, **{f: settings[f] for f in FOLDER_SETTINGS}}
+    merged["maps"] = {**held["maps"], **settings["maps"]}
+    policies = {p: v for p, v in held["policies"].items() if p not in drop_policies}
+    merged["policies"] = {**policies, **settings["policies"]}
+    text = json.dumps(merged, indent=1, sort_keys=True) + "\n"
+    return atomic_write_text(Path(out) / SETTINGS_FILE, text)
+
+
 def done_keys(out: Path) -> set[str]:
     """Keys of the tasks already in ``out/episodes.csv`` (:func:`task_key`, its ``key`` column).
 
@@ -496,12 +645,17 @@ def drop_policies(out: Path, policies: Sequence[str]) -> int:
     with atomic_open(path, "w", newline="", encoding="utf-8") as f:
         f.write(_csv_text(EPISODE_COLUMNS, [r for r in rows if r["policy"] not in drop], True))
     _drop_unfinished_curves(out, {r["key"] for r in rows if r["policy"] not in drop})
+    if (out / SETTINGS_FILE).is_file():
+        held = _read_settings(out / SETTINGS_FILE)
+        held["policies"] = {p: v for p, v in held["policies"].items() if p not in drop}
+        atomic_write_text(out / SETTINGS_FILE, json.dumps(held, indent=1, sort_keys=True) + "\n")
     for row in gone:
         for sub in ("trajectories", "decisions"):
             (out / sub / f"{row['key']}.npy").unlink(missing_ok=True)
-    for policy in drop:
-        for gif in (out / "gifs").glob(f"{policy}_*.gif"):
-            gif.unlink()
+    scenes = {r["scene"] for r in rows}
+    for policy in drop:  # exactly its GIFs: <policy>_<scene>.gif (cso's, never cso_v2's)
+        for scene in scenes:
+            (out / "gifs" / f"{policy}_{scene}.gif").unlink(missing_ok=True)
     return len(gone)
 
 
@@ -510,7 +664,13 @@ def _save_npy(path: Path, array: np.ndarray) -> None:
         np.save(f, array)
 
 
-def run_tasks(tasks: Sequence[Task], out: Path, workers: int = 1, progress: bool = True) -> int:
+def run_tasks(
+    tasks: Sequence[Task],
+    out: Path,
+    workers: int = 1,
+    progress: bool = True,
+    settings: dict | None = None,
+) -> int:
     """Run the tasks not yet done in ``out`` and append their results; returns how many ran.
 
     Args:
@@ -518,11 +678,13 @@ def run_tasks(tasks: Sequence[Task], out: Path, workers: int = 1, progress: bool
         out: The results folder (created if needed).
         workers: Worker processes, an int >= 1 (capped at the tasks to run and the CPUs).
         progress: Show a progress bar.
+        settings: The tasks' :func:`run_settings`, when the caller has them already.
 
     Raises:
         ValueError: ``workers`` is not an int >= 1, ``out`` holds results of another
-            layout (:func:`check_results_folder`) or of another regime
-            (:func:`check_folder_sensor`), or the tasks mix regimes; all before any work.
+            layout (:func:`check_results_folder`), of another regime
+            (:func:`check_folder_sensor`) or of other settings (:func:`check_settings`), the
+            tasks mix regimes, or another run is writing into ``out``; all before any work.
     """
     _check_count("workers", workers)
     out = Path(out)
@@ -534,8 +696,7 @@ def run_tasks(tasks: Sequence[Task], out: Path, workers: int = 1, progress: bool
     goals = {t.coverage_goal for t in tasks}
     if len(goals) > 1:
         raise ValueError("run_tasks: the tasks mix coverage goals; one folder holds one goal")
-    done = done_keys(out)
-    held = {key_goal(k) for k in done}
+    held = {key_goal(k) for k in done_keys(out)}
     if tasks and held - goals:
         raise ValueError(
             f"{out / 'episodes.csv'} holds episodes with coverage goal "
@@ -543,7 +704,20 @@ def run_tasks(tasks: Sequence[Task], out: Path, workers: int = 1, progress: bool
             f"{_goal_name(next(iter(goals)))}: one results folder holds one goal; evaluate "
             "into another --out folder"
         )
+    settings = settings or run_settings(tasks)
+    check_settings(out, settings)
     out.mkdir(parents=True, exist_ok=True)
+    with folder_lock(out, "evaluate"):
+        return _run_new_tasks(tasks, out, workers, progress, settings)
+
+
+def _run_new_tasks(
+    tasks: Sequence[Task], out: Path, workers: int, progress: bool, settings: dict
+) -> int:
+    """:func:`run_tasks` once it holds the folder: the tasks not done yet, run and recorded."""
+    done = done_keys(out)
+    if tasks:
+        write_settings(out, settings)
     (out / "trajectories").mkdir(exist_ok=True)
     (out / "decisions").mkdir(exist_ok=True)
     _drop_unfinished_curves(out, done)

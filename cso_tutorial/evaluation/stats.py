@@ -30,7 +30,7 @@ class PairedDifference:
         policy: The policy compared.
         baseline: The policy it is compared with.
         metric: The metric (a column of ``episodes.csv``).
-        n_scenes: Scenes where both policies have a value for every shared start.
+        n_scenes: Scenes where both policies have a value at every start they share there.
         mean: Mean over scenes of the per-scene difference (policy - baseline).
         lo: Lower end of the bootstrap interval.
         hi: Upper end of the bootstrap interval.
@@ -131,6 +131,26 @@ def per_scene_means(
     return {scene: float(np.mean(v)) for scene, v in values.items() if v and None not in v}
 
 
+def paired_rows(rows: Iterable[Mapping], policy: str, baseline: str) -> list[Mapping]:
+    """The rows of ``policy`` and ``baseline`` at the start poses both have *in the same scene*.
+
+    Pairing is per scene: a start that one policy ran in another scene does not pair a scene
+    where only the other policy ran it (a partial run would otherwise compare a mean over more
+    starts with a mean over fewer).
+    """
+    rows = list(rows)
+    starts: dict[tuple[str, str], set[str]] = defaultdict(set)
+    for r in rows:
+        if r["policy"] in (policy, baseline):
+            starts[(r["policy"], r["scene"])].add(str(r["seed"]))
+    return [
+        r
+        for r in rows
+        if r["policy"] in (policy, baseline)
+        and str(r["seed"]) in starts[(policy, r["scene"])] & starts[(baseline, r["scene"])]
+    ]
+
+
 def paired_difference(
     rows: Iterable[Mapping],
     policy: str,
@@ -152,12 +172,9 @@ def paired_difference(
         level: Interval coverage.
         seed: Bootstrap seed.
     """
-    rows = list(rows)
-    starts_p = {str(r["seed"]) for r in rows if r["policy"] == policy}
-    starts_b = {str(r["seed"]) for r in rows if r["policy"] == baseline}
-    shared = starts_p & starts_b
-    a = per_scene_means(rows, policy, metric, shared)
-    b = per_scene_means(rows, baseline, metric, shared)
+    paired = paired_rows(rows, policy, baseline)
+    a = per_scene_means(paired, policy, metric)
+    b = per_scene_means(paired, baseline, metric)
     scenes = sorted(set(a) & set(b))
     if not scenes:
         raise ValueError(

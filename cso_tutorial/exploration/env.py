@@ -372,9 +372,12 @@ class ExplorationEnv(gym.Env):
 
     The plan's start pose, ``options["start"]`` (a pose ``(x, y, theta)``, e.g. from
     :func:`start_pose`), or a random traversable pose with ``random_start``; one scan integrated.
-    In the depth regime, when that scan shows no valid frontier, the robot turns in place (at
-    most a full turn) until one shows; ``reset``'s info then holds that ``local_curve`` (row 0:
-    the first scan).
+    ``reset`` refuses (ValueError, before the episode starts) an ``options["start"]`` off the
+    plan's explorable free space: outside the map, on an occupied or unknown cell (inside a
+    thick wall too), in a circle, in a free pocket cut off from the plan's start, or where the
+    footprint overlaps a wall. In the depth regime, when that scan shows no valid frontier, the
+    robot turns in place (at most a full turn) until one shows; ``reset``'s info then holds that
+    ``local_curve`` (row 0: the first scan).
 
     ## Episode End
 
@@ -458,6 +461,7 @@ class ExplorationEnv(gym.Env):
             plan = generate_floorplan(self.category, ms)
         if not isinstance(plan, FloorPlan):
             raise ValueError(f"options['plan'] must be a FloorPlan, got {type(plan).__name__}")
+        start = _check_start(options["start"], plan) if "start" in options else None
         if plan is not self.plan or self.world is None:
             self.world = self._make_world(plan)
             self.plan = plan
@@ -465,9 +469,7 @@ class ExplorationEnv(gym.Env):
         self.grid = OccupancyGrid.for_plan(plan)
         self.local = LocalPolicy(cfg.robot, cfg.dt, plan.resolution, plan.origin, cfg.local)
         self.inflation_m = self.local.inflation_m
-        if "start" in options:
-            start = _check_start(options["start"])
-        else:
+        if start is None:
             start = self._random_start() if cfg.random_start else plan.start
         pose = self.world.reset(start)
         self.start = pose
@@ -957,8 +959,22 @@ class ExplorationEnv(gym.Env):
         }
 
 
-def _check_start(start) -> tuple[float, float, float]:
-    """``options["start"]`` as an ``(x, y, theta)`` float tuple, or a ValueError."""
+def _check_start(start, plan: FloorPlan) -> tuple[float, float, float]:
+    """``options["start"]`` as an ``(x, y, theta)`` float tuple on the explorable free space of
+    ``plan``, or a ValueError naming the pose and why (:func:`_start_numbers`,
+    :func:`_off_explorable_space`). The footprint at the pose is checked by ``World.reset``."""
+    pose = _start_numbers(start)
+    problem = _off_explorable_space(plan, pose[0], pose[1])
+    if problem is not None:
+        raise ValueError(
+            f"options['start'] {pose} is {problem} of plan {plan.name!r}; a start must lie on "
+            "free space connected to the plan's start"
+        )
+    return pose
+
+
+def _start_numbers(start) -> tuple[float, float, float]:
+    """``start`` as an ``(x, y, theta)`` tuple of finite floats, or a ValueError."""
     try:
         pose = tuple(float(v) for v in start)
     except (TypeError, ValueError):
@@ -968,6 +984,25 @@ def _check_start(start) -> tuple[float, float, float]:
     if len(pose) != 3 or not all(math.isfinite(v) for v in pose):
         raise ValueError(f"options['start'] must be 3 finite numbers (x, y, theta), got {start!r}")
     return pose  # type: ignore[return-value]
+
+
+def _off_explorable_space(plan: FloorPlan, x: float, y: float) -> str | None:
+    """Why the robot cannot start exploring ``plan`` at ``(x, y)`` (metres), or None.
+
+    The centre must lie on a free cell outside every circle (:meth:`FloorPlan.obstacle_at`:
+    not outside the map, not on an occupied or unknown cell, e.g. inside a thick wall, where the
+    simulator has no wall to collide with) and in the plan's explorable region
+    (:attr:`FloorPlan.reachable`, which the coverage counts): a free pocket cut off from the
+    plan's start would explore nothing of it.
+    """
+    blocked = plan.obstacle_at(x, y)
+    if blocked is not None:
+        return blocked
+    i, j = (int(v) for v in plan.world_to_cell(x, y))
+    if not plan.reachable[i, j]:
+        sx, sy = plan.start[:2]
+        return f"on free cell ({i}, {j}), cut off from the plan's start ({sx:g}, {sy:g}) m"
+    return None
 
 
 #: Mixed into the generator seed of the random start poses (:func:`start_pose`).

@@ -49,7 +49,15 @@ from ..world.floorplan import OCCUPIED, FloorPlan
 from ..world.robots import PIONEER_3AT, PIONEER_LIDAR
 from ..world.sim import World
 from .guide import GUIDE_SETTINGS, MapGuide, check_guide
-from .hospital import PASS_CLEARANCE, NavMasks, generate_hospital, geodesic_from, nav_masks
+from .hospital import (
+    PASS_CLEARANCE,
+    SIZE_X,
+    SIZE_Y,
+    NavMasks,
+    generate_hospital,
+    geodesic_from,
+    nav_masks,
+)
 from .layouts import check_split, split_layout_seed, split_size
 from .shaping import EuclideanPotential, GeodesicPotential, PotentialShaping
 
@@ -59,6 +67,9 @@ COLLISION_RANGE = 0.25
 GOAL_RADIUS = 0.40
 #: Goal distance r is reported up to this (metres), the paper's observation bound.
 R_MAX = 60.0
+#: The farthest apart a start and a goal can be: the diagonal of the largest hospital layout
+#: (metres); a ``goal_distance`` beyond it could never be drawn.
+MAX_GOAL_DISTANCE = math.hypot(SIZE_X[1], SIZE_Y[1])
 #: Normalisation of the goal distance: observation = r / R_SCALE, in [0, R_MAX / R_SCALE].
 R_SCALE = 10.0
 #: Seconds per step: at v_max = 1 m/s the robot moves at most 0.1 m per step.
@@ -287,6 +298,10 @@ class ShortRangeNavBase(gym.Env):
     def _make_world(self, k: int) -> World:
         raise NotImplementedError
 
+    def _check_options(self, options: dict[str, Any]) -> None:
+        """Raise ValueError for a bad ``reset`` option, before the reset changes anything
+        (default: every option is ignored)."""
+
     def _sample_episode(self) -> Episode:
         raise NotImplementedError
 
@@ -340,6 +355,7 @@ class ShortRangeNavBase(gym.Env):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        self._check_options(options or {})
         super().reset(seed=seed)
         self._prefetched = None
         if seed is not None:
@@ -564,6 +580,32 @@ class ShortRangeNavBase(gym.Env):
         self._fig = None
 
 
+def check_goal_distance(goal_distance) -> tuple[float, float]:
+    """``goal_distance`` as a ``(min, max)`` pair of floats, metres, or a ValueError.
+
+    Both must be finite real numbers (not bools, not strings) with
+    ``0 < min <= max <= MAX_GOAL_DISTANCE``: no layout holds a start and a goal farther apart.
+    """
+    try:
+        lo, hi = goal_distance
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"goal_distance must be a pair (min, max) of metres, got {goal_distance!r}"
+        ) from None
+    for v in (lo, hi):
+        if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating):
+            raise ValueError(
+                f"goal_distance must be two numbers (min, max) in metres, got {goal_distance!r}"
+            )
+    lo, hi = float(lo), float(hi)
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi <= MAX_GOAL_DISTANCE):
+        raise ValueError(
+            f"goal_distance must be (min, max) with 0 < min <= max <= {MAX_GOAL_DISTANCE:.2f} "
+            f"metres (the diagonal of the largest hospital layout), got {goal_distance!r}"
+        )
+    return lo, hi
+
+
 class ShortRangeNavEnv(ShortRangeNavBase):
     """Drive a Pioneer 3-AT to a goal 1-10 m away in a hospital, avoiding walls, beds and people.
 
@@ -643,7 +685,8 @@ class ShortRangeNavEnv(ShortRangeNavBase):
     ``LAYOUT_CACHE`` kept). A seeded reset always draws its layout; an unseeded one keeps the
     current layout for ``episodes_per_layout`` episodes in all (1: a new draw every episode).
     A split layout without a start/goal pair is skipped for another draw.
-    ``reset(options={"layout": k})`` forces layout ``k`` (0-based in the pool or split).
+    ``reset(options={"layout": k})`` forces layout ``k`` (0-based in the pool or split; an
+    integer: a float or a bool is refused before the reset changes anything).
     ``hospital_seed`` is the current layout's hospital seed.
 
     ## Episode End
@@ -670,7 +713,8 @@ class ShortRangeNavEnv(ShortRangeNavBase):
       layouts of the split (default: all of it, a million for ``"train"``).
     * ``layout_seed``: first hospital seed of the pool (use another one for held-out layouts);
       must stay 0 with ``layout_split``.
-    * ``goal_distance``: ``(min, max)`` straight-line goal distance in metres.
+    * ``goal_distance``: ``(min, max)`` straight-line goal distance in metres, finite, with
+      ``0 < min <= max <= MAX_GOAL_DISTANCE`` (:func:`check_goal_distance`).
     * ``max_detour``: largest geodesic over straight-line goal distance (>= 1).
     * ``layout_split``: None (the fixed pool) or ``"train"``, ``"validation"``, ``"test"``.
     * ``episodes_per_layout``: unseeded episodes per drawn layout (>= 1; above 1 amortises the
@@ -779,14 +823,10 @@ class ShortRangeNavEnv(ShortRangeNavBase):
         the goal-distance curricula of the study call it.
 
         Raises:
-            ValueError: Not ``0 < min <= max``.
+            ValueError: Not two finite numbers ``0 < min <= max <= MAX_GOAL_DISTANCE``
+                (:func:`check_goal_distance`).
         """
-        lo, hi = (float(v) for v in goal_distance)
-        if not 0 < lo <= hi:
-            raise ValueError(
-                f"goal_distance must be (min, max) with 0 < min <= max metres, got {goal_distance}"
-            )
-        self.goal_distance = (lo, hi)
+        self.goal_distance = check_goal_distance(goal_distance)
 
     # ----------------------------------------------------------------------------- layouts
     def hospital_seed_of(self, k: int) -> int:
@@ -817,21 +857,28 @@ class ShortRangeNavEnv(ShortRangeNavBase):
             self._worlds.pop(old, None)
         return layout
 
-    def _choose_layout(self) -> int:
-        """The layout of the next episode: ``options["layout"]`` when given; the current one
-        while it has begun fewer than ``episodes_per_layout`` unseeded episodes; else a draw
-        from ``self.np_random`` (always, in the default setting).
+    def _check_options(self, options: dict[str, Any]) -> None:
+        """``options["layout"]``, when given and not None, must be an integer (not a bool, not a
+        float, however integral) in ``[0, n_layouts)``; ValueError otherwise."""
+        forced = options.get("layout")
+        if forced is None:
+            return
+        if isinstance(forced, bool) or not isinstance(forced, int | np.integer):
+            raise ValueError(
+                f"options['layout'] must be an integer layout index in [0, {self.n_layouts}), "
+                f"got {forced!r} ({type(forced).__name__})"
+            )
+        if not 0 <= forced < self.n_layouts:
+            raise ValueError(f"options['layout'] must be in [0, {self.n_layouts}), got {forced!r}")
 
-        Raises:
-            ValueError: ``options["layout"]`` outside ``[0, n_layouts)``.
-        """
+    def _choose_layout(self) -> int:
+        """The layout of the next episode: ``options["layout"]`` when given (checked by
+        :meth:`_check_options`); the current one while it has begun fewer than
+        ``episodes_per_layout`` unseeded episodes; else a draw from ``self.np_random`` (always,
+        in the default setting)."""
         forced = self._reset_options.get("layout")
         if forced is not None:
             k = int(forced)
-            if not 0 <= k < self.n_layouts:
-                raise ValueError(
-                    f"options['layout'] must be in [0, {self.n_layouts}), got {forced!r}"
-                )
             self._layout_uses = 0
         elif self._seeded or self.layout_index < 0 or self._layout_uses >= self.episodes_per_layout:
             k = int(self.np_random.integers(self.n_layouts))

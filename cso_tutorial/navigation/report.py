@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import csv
-import json
 from pathlib import Path
 
 import numpy as np
+
+from .runfiles import RunFile
 
 
 def read_curve(path: str | Path) -> dict[str, np.ndarray]:
@@ -22,11 +23,19 @@ def read_curve(path: str | Path) -> dict[str, np.ndarray]:
 
 
 def runs_in(folder: str | Path) -> dict[str, dict]:
-    """``{run name: eval.json content}`` for every finished run below ``folder``."""
+    """``{run name: eval.json content}`` for every finished run below ``folder``.
+
+    Raises:
+        ValueError: An ``eval.json`` that is not valid JSON or not a JSON object.
+    """
     out = {}
     for p in sorted(Path(folder).glob("*/eval.json")):
-        out[p.parent.name] = json.loads(p.read_text())
+        out[p.parent.name] = RunFile.read(p).data
     return out
+
+
+#: The fields of an evaluation summary the results table shows.
+TABLE_FIELDS = ("success_rate", "collision_rate", "timeout_rate", "path_ratio")
 
 
 def eval_table(folder: str | Path) -> str:
@@ -34,6 +43,10 @@ def eval_table(folder: str | Path) -> str:
 
     Success columns: the mean action (deterministic) and sampled actions (stochastic, seeded), on
     the training layout pool and on held-out layouts (complex env).
+
+    Raises:
+        ValueError: An ``eval.json`` without a field the table shows, or with one of the wrong
+            kind (the message names the file and the field).
     """
     lines = [
         "| run | steps | train wall [s] | success (det.) | collision | timeout | path/straight | "
@@ -41,34 +54,37 @@ def eval_table(folder: str | Path) -> str:
         "success (det. / stoch.) |",
         "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    for name, rep in runs_in(folder).items():
-        e = rep["eval"]
-        st = rep.get("eval_stochastic", {}).get("success_rate", float("nan"))
-        held = rep.get("eval_heldout_layouts")
-        held_st = rep.get("eval_heldout_layouts_stochastic")
-        held_txt = (
-            (
-                f"{held['success_rate']:.2f} / "
-                f"{held_st['success_rate'] if held_st else float('nan'):.2f}"
-            )
-            if held
-            else "-"
-        )
-        lines.append(
-            f"| {name} | {rep['timesteps']} | {rep['train_wall_s']:.0f} | "
-            f"{e['success_rate']:.2f} | {e['collision_rate']:.2f} | {e['timeout_rate']:.2f} | "
-            f"{e['path_ratio']:.2f} | {st:.2f} | {held_txt} | {_best_txt(rep)} |"
-        )
+    for path in sorted(Path(folder).glob("*/eval.json")):
+        lines.append(_table_row(path.parent.name, RunFile.read(path)))
     return "\n".join(lines) + "\n"
 
 
-def _best_txt(rep: dict) -> str:
-    if "best" not in rep:
-        return "-"
-    return (
-        f"{rep['best']['timesteps']}, {rep['best_eval']['success_rate']:.2f} / "
-        f"{rep['best_eval_stochastic']['success_rate']:.2f}"
+def _table_row(name: str, rep: RunFile) -> str:
+    """The results-table row of run ``name``, from its checked ``eval.json``."""
+    e = rep.summary("eval", TABLE_FIELDS)
+    st = rep.summary("eval_stochastic", ("success_rate",), {}).get("success_rate", float("nan"))
+    held = rep.summary("eval_heldout_layouts", ("success_rate",), None)
+    held_st = rep.summary("eval_heldout_layouts_stochastic", ("success_rate",), None)
+    held_txt = (
+        f"{held['success_rate']:.2f} / {held_st['success_rate'] if held_st else float('nan'):.2f}"
+        if held
+        else "-"
     )
+    return (
+        f"| {name} | {rep.integer('timesteps')} | {rep.number('train_wall_s', 0.0):.0f} | "
+        f"{e['success_rate']:.2f} | {e['collision_rate']:.2f} | {e['timeout_rate']:.2f} | "
+        f"{e['path_ratio']:.2f} | {st:.2f} | {held_txt} | {_best_txt(rep)} |"
+    )
+
+
+def _best_txt(rep: RunFile) -> str:
+    """The best-checkpoint cell: its steps and its deterministic and stochastic success."""
+    if "best" not in rep.data:
+        return "-"
+    steps = rep.section("best").integer("timesteps")
+    det = rep.summary("best_eval", ("success_rate",))["success_rate"]
+    stoch = rep.summary("best_eval_stochastic", ("success_rate",))["success_rate"]
+    return f"{steps}, {det:.2f} / {stoch:.2f}"
 
 
 def plot_curves(folder: str | Path, env: str, ax_reward=None, ax_length=None, ax_success=None):

@@ -85,7 +85,7 @@ from typing import Any
 
 import numpy as np
 
-from ..files import atomic_open, atomic_path, atomic_write_text
+from ..files import atomic_open, atomic_path, atomic_write_text, check_output_dir
 from . import ENV_IDS
 from .checkpoints import LinearDecay, load_model, load_replay_buffer, save_replay_buffer
 from .evaluate import evaluate, results_table, summarise
@@ -102,6 +102,7 @@ from .policy import (
     save_policy,
     write_card,
 )
+from .runfiles import CHECKPOINTS, RunFile
 from .warmstart import EXPERTS
 
 #: The many-env PPO settings of the protocol runs (``ppo_batched``; ``ppo_wide`` builds on them).
@@ -197,6 +198,14 @@ LAYOUTS = ("fixed", "procedural")
 MAX_FRAME_STACK = 8
 MAX_N_ENVS = 64
 MAX_UPDATE_THREADS = 4
+#: The least value of each integer count of :class:`RunSpec` that has no check of its own.
+COUNT_MINIMA = {
+    "seed": 0,
+    "log_every": 1,
+    "checkpoint_every": 1,
+    "select_every": 0,
+    "select_episodes": 1,
+}
 
 
 @dataclass
@@ -312,6 +321,7 @@ class RunSpec:
             self.curriculum = True
         if self.curriculum and self.env != "complex":
             raise ValueError("curriculum applies to env='complex' only")
+        self._check_counts()
         if self.timesteps < 1 or self.n_envs < 1 or self.eval_episodes < 1:
             raise ValueError("timesteps, n_envs and eval_episodes must be >= 1")
         if self.n_envs > MAX_N_ENVS:
@@ -332,6 +342,19 @@ class RunSpec:
         self._check_shaping()
         self._check_observation()
         self._check_warm_start()
+
+    def _check_counts(self) -> None:
+        """The counts are ints (a spec.json may hold anything): the steps, envs and evaluation
+        episodes (their ranges checked after), the seed, the intervals and the validation
+        episodes within theirs (``select_every`` 0: off); ``extra`` a dict."""
+        for name in ("timesteps", "n_envs", "eval_episodes"):
+            if not _is_int(getattr(self, name)):
+                raise ValueError(f"{name} must be an int, got {getattr(self, name)!r}")
+        for name, low in COUNT_MINIMA.items():
+            if not _is_int(getattr(self, name)) or getattr(self, name) < low:
+                raise ValueError(f"{name} must be an int >= {low}, got {getattr(self, name)!r}")
+        if not isinstance(self.extra, dict):
+            raise ValueError(f"extra must be a dict of SB3 arguments, got {self.extra!r}")
 
     def _check_layouts(self) -> None:
         if self.layouts not in LAYOUTS:
@@ -445,7 +468,21 @@ class RunSpec:
 
     @classmethod
     def from_json(cls, data: dict[str, Any]) -> RunSpec:
-        """The spec of a run's ``spec.json`` (older files lack the newer fields: defaults)."""
+        """The spec of a run's ``spec.json`` (older files lack the newer fields: defaults).
+
+        Raises:
+            ValueError: A field that is not a RunSpec field, ``env`` or ``config`` missing, or a
+                field outside its values.
+        """
+        unknown = sorted(set(data) - set(cls.__dataclass_fields__))
+        if unknown:
+            raise ValueError(
+                f"field {unknown[0]!r} is not a run spec field; allowed: "
+                + ", ".join(cls.__dataclass_fields__)
+            )
+        for key in ("env", "config"):
+            if key not in data:
+                raise ValueError(f"field {key!r} is missing")
         return cls(**data)
 
     @property
@@ -478,6 +515,46 @@ class RunSpec:
 
 def _is_int(value: Any) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
+
+
+def read_run_spec(path: str | Path) -> RunSpec:
+    """The :class:`RunSpec` of a run's ``spec.json``, checked.
+
+    Raises:
+        FileNotFoundError: No such file.
+        ValueError: Not a JSON object, or a field that is unknown, missing or outside its values;
+            the message names the file and the field.
+    """
+    data = RunFile.read(path).data
+    try:
+        return RunSpec.from_json(data)
+    except ValueError as err:
+        raise ValueError(f"{path}: {err}") from None
+
+
+#: Spec fields a resume may change: training longer continues the same run.
+RESUMABLE_CHANGES = ("timesteps",)
+
+
+def check_resume_spec(spec: RunSpec, out: str | Path) -> None:
+    """Refuse to resume ``out/<spec.name>/`` with a spec other than the one it was trained with
+    (its ``spec.json``); only :data:`RESUMABLE_CHANGES` may differ. A folder without a
+    ``spec.json`` has nothing to compare.
+
+    Raises:
+        ValueError: naming the file, the first field that differs and both values.
+    """
+    path = Path(out) / spec.name / "spec.json"
+    if not path.is_file():
+        return
+    held, asked = asdict(read_run_spec(path)), asdict(spec)
+    for name, value in asked.items():
+        if name not in RESUMABLE_CHANGES and held.get(name) != value:
+            raise ValueError(
+                f"{path}: the run was trained with {name} = {held.get(name)!r}, this call "
+                f"asks for {value!r}; resuming would mix the two: use another --out, or the "
+                "run's own settings"
+            )
 
 
 def env_options(spec: RunSpec, purpose: str = "train") -> dict[str, Any]:
@@ -1089,15 +1166,12 @@ def _best_candidate(
     """
     best: _Candidate | None = None
     for path in sorted(results.glob(f"{env}_*/eval.json")):
-        rep = json.loads(path.read_text())
-        spec = json.loads((path.parent / "spec.json").read_text())
-        if not spec["config"].startswith(algo_prefix):
+        spec = read_run_spec(path.parent / "spec.json")
+        if not spec.config.startswith(algo_prefix):
             continue
-        if reward is not None and spec["reward"] != reward:
+        if reward is not None and spec.reward != reward:
             continue
-        sel = rep.get("selection") or {}
-        chosen = sel.get("chosen")
-        rate = (sel.get("validation_success") or {}).get(chosen)
+        chosen, rate = _validated_choice(RunFile.read(path))
         if rate is None:
             continue
         cand = _Candidate(path.parent, "best_" if chosen == "best_model.zip" else "", True, rate)
@@ -1112,9 +1186,22 @@ def _best_candidate(
     return best
 
 
+def _validated_choice(rep: RunFile) -> tuple[str | None, float | None]:
+    """The checkpoint an ``eval.json`` chose on validation and its validation success, or
+    ``(None, None)`` for a run without a choice (made before the selection existed)."""
+    sel = rep.section("selection", default={})
+    chosen = sel.choice("chosen", CHECKPOINTS, default=None)
+    if chosen is None:
+        return None, None
+    rates = sel.section("validation_success", default={})
+    return chosen, rates.number(chosen, 0.0, 1.0, default=None)
+
+
 def _model_card(best, spec, rep, policy, env, check, check_episodes) -> dict[str, Any]:
-    """The JSON card of a shipped model (:func:`ship_best_model` adds ``made_by``)."""
+    """The JSON card of a shipped model (:func:`ship_best_model` adds ``made_by``); ``rep`` is
+    the run's ``eval.json``, a :class:`~.runfiles.RunFile` (its fields checked here)."""
     p = best.prefix
+    summary = rep.summary(f"{p}eval", ("success_rate",))
     return {
         "run": best.run_dir.name,
         "checkpoint": best.zip_path.name,
@@ -1124,20 +1211,37 @@ def _model_card(best, spec, rep, policy, env, check, check_episodes) -> dict[str
         "curriculum": spec.curriculum,
         "options": spec_options(spec),
         "timesteps": int(policy.model.num_timesteps),
-        "run_timesteps": rep["timesteps"],
-        "train_wall_s": rep["train_wall_s"],
+        "run_timesteps": rep.integer("timesteps"),
+        "train_wall_s": rep.number("train_wall_s", 0.0),
         "deterministic": best.deterministic,
         "validation_success": best.success_rate,
-        "validation_episodes": rep["selection"]["episodes"],
-        "success_rate_100": rep[f"{p}eval"]["success_rate"],
-        "eval": rep[f"{p}eval"],
-        "eval_stochastic": rep.get(f"{p}eval_stochastic"),
-        "eval_heldout_layouts": rep.get(f"{p}eval_heldout_layouts"),
-        "eval_heldout_layouts_stochastic": rep.get(f"{p}eval_heldout_layouts_stochastic"),
+        "validation_episodes": rep.section("selection").integer("episodes", 1),
+        "success_rate_100": summary["success_rate"],
+        "eval": summary,
+        "eval_stochastic": rep.value(f"{p}eval_stochastic", None),
+        "eval_heldout_layouts": rep.value(f"{p}eval_heldout_layouts", None),
+        "eval_heldout_layouts_stochastic": rep.value(f"{p}eval_heldout_layouts_stochastic", None),
         f"success_rate_{check_episodes}": check["success_rate"],
         "eval_seeds": f"{EVAL_SEED0}..{EVAL_SEED0 + 99}"
         + (" (test split layouts)" if spec.layouts == "procedural" else ""),
     }
+
+
+def check_output_file(path: str | Path, option: str = "--out") -> Path:
+    """``path`` as the name of a file to write, checked before any work: not empty (which
+    would name the working directory), not an existing folder, and in a folder that can be
+    written (:func:`~cso_tutorial.files.check_output_dir`, which creates it).
+
+    Raises:
+        ValueError: Naming ``option``.
+    """
+    if not str(path).strip():
+        raise ValueError(f"{option}: an empty path; give a file name")
+    path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{option}: {path} is a folder; give a file name")
+    check_output_dir(path.parent, option=f"{option} (its folder)")
+    return path
 
 
 def ship_best_model(
@@ -1165,14 +1269,17 @@ def ship_best_model(
 
     Raises:
         FileNotFoundError: No finished run with a model zip below ``results``.
-        ValueError: The chosen zip holds a pickled entry :func:`load_model` refuses.
+        ValueError: ``dest`` is empty or a folder, or its folder cannot be written
+            (:func:`check_output_file`, checked before anything else); a run's ``spec.json`` or
+            ``eval.json`` lacks a field or holds a bad one; the chosen zip holds a pickled entry
+            :func:`load_model` refuses.
     """
     import shutil
 
-    results, dest = Path(results), Path(dest)
+    results, dest = Path(results), check_output_file(dest)
     best = _best_candidate(results, env, algo_prefix, reward)
-    spec = RunSpec.from_json(json.loads((best.run_dir / "spec.json").read_text()))
-    rep = json.loads((best.run_dir / "eval.json").read_text())
+    spec = read_run_spec(best.run_dir / "spec.json")
+    rep = RunFile.read(best.run_dir / "eval.json")
     policy = load_policy(best.zip_path)
     check, _ = evaluate_model(
         policy,
@@ -1183,7 +1290,6 @@ def ship_best_model(
         layout_split=spec.split("test"),
         guide=spec.guide,
     )
-    dest.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(dest) as tmp:
         shutil.copyfile(best.zip_path, tmp)
     if best.zip_path.with_name(best.zip_path.stem + CARD_SUFFIX).exists():
