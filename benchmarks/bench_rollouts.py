@@ -22,8 +22,9 @@ import torch  # noqa: E402
 
 from cso_tutorial.cso.actor import ActorConfig  # noqa: E402
 from cso_tutorial.cso.agents import CsoAgent, CsoAgentConfig  # noqa: E402
-from cso_tutorial.cso.train import TrainConfig, _make_env, scene_for_episode  # noqa: E402
+from cso_tutorial.cso.train import TrainConfig, env_config, scene_for_episode  # noqa: E402
 from cso_tutorial.exploration.decision_model import ModelRolloutEnv  # noqa: E402
+from cso_tutorial.exploration.factory import make_env  # noqa: E402
 
 
 def rollouts(env, agent, config, episodes: int) -> tuple[int, float]:
@@ -57,7 +58,7 @@ def main() -> None:
     print(f"load average {os.getloadavg()[0]:.2f}; {args.sensor} regime, {args.episodes} episodes")
     rates = {}
     for name in ("env", "model"):
-        env = _make_env(args.max_local_steps, True, True, args.sensor)
+        env = make_env(env_config(args.max_local_steps, True, True, args.sensor))
         if name == "model":
             env = ModelRolloutEnv(env)
         n, cpu = rollouts(env, agent, config, args.episodes)

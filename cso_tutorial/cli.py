@@ -26,7 +26,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _subparsers(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
+def subparsers_of(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
     for action in parser._actions:
         if isinstance(action, argparse._SubParsersAction):
             return dict(action.choices)
@@ -38,7 +38,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)
     # The sub-parser, for the canonical command lines shipped artefacts record (provenance).
-    args.subparser = _subparsers(parser).get(getattr(args, "subcommand", None))
+    args.subparser = subparsers_of(parser).get(getattr(args, "subcommand", None))
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

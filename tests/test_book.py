@@ -7,7 +7,7 @@ import nbformat
 import pytest
 
 from cso_tutorial.commands import book
-from cso_tutorial.commands.book_sphinx import _resolve, markdown_docstring
+from cso_tutorial.commands.book_sphinx import markdown_docstring, resolve_link
 
 
 def _executed_notebook():
@@ -105,36 +105,36 @@ def test_source_links_resolve_to_viewcode_or_api():
     def has(name, qualname=""):
         return name != "cso_tutorial.settings" and qualname != "undocumented"
 
-    assert _resolve("cso_tutorial/mapping/frontiers.py", has) == (
+    assert resolve_link("cso_tutorial/mapping/frontiers.py", has) == (
         "_modules/cso_tutorial/mapping/frontiers",
         "",
     )
-    assert _resolve("cso_tutorial.mapping.frontiers.frontier_mask", has) == (
+    assert resolve_link("cso_tutorial.mapping.frontiers.frontier_mask", has) == (
         "_modules/cso_tutorial/mapping/frontiers",
         "frontier_mask",
     )
     # Re-exported by the package: linked where it is defined.
-    assert _resolve("cso_tutorial.mapping.frontier_mask", has)[0] == (
+    assert resolve_link("cso_tutorial.mapping.frontier_mask", has)[0] == (
         "_modules/cso_tutorial/mapping/frontiers"
     )
-    assert _resolve("cso_tutorial/world/", has) == (
+    assert resolve_link("cso_tutorial/world/", has) == (
         "api/cso_tutorial.world",
         "module-cso_tutorial.world",
     )
     # No source page: the API page's module entry.
-    assert _resolve("cso_tutorial/settings.py", has) == (
+    assert resolve_link("cso_tutorial/settings.py", has) == (
         "api/cso_tutorial.settings",
         "module-cso_tutorial.settings",
     )
-    assert _resolve("cso_tutorial.mapping.no_such_name", has) is None
+    assert resolve_link("cso_tutorial.mapping.no_such_name", has) is None
     # A function without an anchor on its source page: the page itself.
     undocumented = lambda n, q="": q != "frontier_mask" and has(n, q)  # noqa: E731
-    assert _resolve("cso_tutorial.mapping.frontiers.frontier_mask", undocumented) == (
+    assert resolve_link("cso_tutorial.mapping.frontiers.frontier_mask", undocumented) == (
         "_modules/cso_tutorial/mapping/frontiers",
         "",
     )
-    assert _resolve("numpy.ndarray", has) is None
-    assert _resolve("cso_tutorial is great", has) is None
+    assert resolve_link("numpy.ndarray", has) is None
+    assert resolve_link("cso_tutorial is great", has) is None
 
 
 def test_markdown_docstring_tables_become_literal_blocks():

@@ -158,11 +158,11 @@ def test_command_line_round_trips_through_the_shell():
 
 
 def parsed(argv):
-    from cso_tutorial.cli import _subparsers, build_parser
+    from cso_tutorial.cli import build_parser, subparsers_of
 
     parser = build_parser()
     args = parser.parse_args(argv)
-    args.subparser = _subparsers(parser)[args.subcommand]
+    args.subparser = subparsers_of(parser)[args.subcommand]
     return args
 
 

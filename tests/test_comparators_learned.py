@@ -353,17 +353,24 @@ def test_bad_policy_arguments_raise(runs, make, tmp_path):
         make(checkpoint=3)
 
 
-def test_missing_default_checkpoint_names_the_training_command():
-    from cso_tutorial.cso import ans, neural_comapping
+@pytest.mark.parametrize(
+    ("module_name", "hint"),
+    [
+        ("neural_comapping", "train-comparator neural-comapping"),
+        ("ans", "train-comparator ans"),
+    ],
+)
+def test_missing_default_checkpoint_names_the_training_command(
+    module_name, hint, tmp_path, monkeypatch
+):
+    """Both checkpoints ship in data/, so the default folder is pointed at an empty one: the
+    error must name the command that trains the missing checkpoint."""
+    import importlib
 
-    for module, hint in (
-        (neural_comapping, "train-comparator neural-comapping"),
-        (ans, "train-comparator ans"),
-    ):
-        if (module.default_checkpoint() / "config.json").exists():
-            continue  # trained and shipped since: nothing to check
-        with pytest.raises(FileNotFoundError, match=hint):
-            make_policy(module.NAME)
+    module = importlib.import_module(f"cso_tutorial.cso.{module_name}")
+    monkeypatch.setattr(module, "default_checkpoint", lambda: tmp_path / "missing")
+    with pytest.raises(FileNotFoundError, match=hint):
+        make_policy(module.NAME)
 
 
 def test_ans_refuses_an_env_without_map_channels(runs, states):

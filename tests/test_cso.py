@@ -452,7 +452,7 @@ def test_factored_edge_path_is_the_plain_layers_on_the_edge_embeddings():
 def test_reference_logits_are_the_reference_policy_of_each_sample():
     """The KL penalty's reference logits, computed once per update in size-sorted chunks, are
     each sample's own reference distribution."""
-    from cso_tutorial.cso.ppo import _reference_logits
+    from cso_tutorial.cso.ppo import reference_logits
 
     torch.manual_seed(0)
     rng = np.random.default_rng(5)
@@ -462,7 +462,7 @@ def test_reference_logits_are_the_reference_policy_of_each_sample():
     agent = CsoAgent(CsoAgentConfig(critic=SMALL_CRITIC))
     sizes = obs["node_mask"].sum(-1)
     with torch.no_grad():
-        chunked = _reference_logits(agent, obs, 2, sizes)
+        chunked = reference_logits(agent, obs, 2, sizes)
         for k in range(len(observations)):
             single = agent.distribution({key: v[k : k + 1] for key, v in obs.items()}).logits
             valid = obs["action_mask"][k].bool()

@@ -56,13 +56,13 @@ def test_model_scores_are_deterministic_and_pair_the_episodes():
         decisions >= 6 and np.array_equal(a, b) and a[0] == a[1]
     )  # same weights, same episodes: same score
     assert agent.actor.prior_weights.tolist() == [2.0, 0.0]  # the agent is left alone
-    from cso_tutorial.cso.search import _model_env
+    from cso_tutorial.cso.search import model_env
 
-    steps, reached, _ = model_steps_to(agent, _model_env("depth"), episodes[0][0].floorplan(), 7)
+    steps, reached, _ = model_steps_to(agent, model_env("depth"), episodes[0][0].floorplan(), 7)
     assert (
         reached
         and steps
-        == a[0] * 2 - model_steps_to(agent, _model_env("depth"), episodes[1][0].floorplan(), 8)[0]
+        == a[0] * 2 - model_steps_to(agent, model_env("depth"), episodes[1][0].floorplan(), 8)[0]
     )
 
 

@@ -23,7 +23,9 @@ from cso_tutorial.cli import main
 from cso_tutorial.cso.agents import CsoAgentConfig
 from cso_tutorial.cso.checkpoint import load_agent
 from cso_tutorial.cso.critic import CriticConfig
-from cso_tutorial.cso.train import TrainConfig, scene_for_episode, train
+from cso_tutorial.cso.rollout import tensor_obs
+from cso_tutorial.cso.train import TrainConfig, env_config, scene_for_episode, train
+from cso_tutorial.exploration.factory import make_env
 
 
 def _tiny(episodes: int, **overrides) -> TrainConfig:
@@ -225,10 +227,10 @@ def test_truncating_a_log_that_is_not_the_runs_fails_clearly(tmp_path):
     path = tmp_path / "train_log.csv"
     path.write_text("update,other\n1,2\n")
     with pytest.raises(ValueError, match="header must be"):
-        train_module._truncate_csv(path, ["update", "x"], "update", 0)
+        train_module.truncate_csv(path, ["update", "x"], "update", 0)
     path.write_text("update,x\n1,2\n2\n3,4\n")
     with pytest.raises(ValueError, match="line 3 does not have"):
-        train_module._truncate_csv(path, ["update", "x"], "update", 5)
+        train_module.truncate_csv(path, ["update", "x"], "update", 5)
     assert path.read_text() == "update,x\n1,2\n2\n3,4\n"  # left as it was
 
 
@@ -318,12 +320,12 @@ def test_train_cso_takes_the_regime(tmp_path, monkeypatch):
         main(["train-cso", "--sensor", "depth", "--reward", "time", "--prior", "greedy-info",
               "--no-progress", "--out", str(tmp_path / "run")])  # fmt: skip
     assert seen == {"sensor": "depth", "reward": "time", "prior": "greedy-info"}
-    assert train_module._make_env(50, False, False, "depth").config.sensor == "depth"
+    assert make_env(env_config(50, False, False, "depth")).config.sensor == "depth"
     stored = TrainConfig().to_dict()
     del stored["sensor"], stored["reward"]  # a config written before either existed
     old = TrainConfig.from_dict(stored)
     assert (old.sensor, old.reward) == ("lidar", "area")
-    env = train_module._make_env(50, False, False, "lidar", "time")
+    env = make_env(env_config(50, False, False, "lidar", "time"))
     assert env.config.reward == "time"
     with pytest.raises(SystemExit):
         main(["train-cso", "--sensor", "sonar"])
@@ -332,7 +334,7 @@ def test_train_cso_takes_the_regime(tmp_path, monkeypatch):
 def test_training_episodes_can_run_in_the_decision_model(tmp_path):
     from cso_tutorial.exploration.decision_model import DecisionModel, ModelRolloutEnv
 
-    env = ModelRolloutEnv(train_module._make_env(60, False, False, "depth"))
+    env = ModelRolloutEnv(make_env(env_config(60, False, False, "depth")))
     plan = scene_for_episode(TrainConfig(), 0).floorplan()
     obs, _ = env.reset(seed=3, options={"plan": plan})
     assert isinstance(env.model, DecisionModel) and set(obs) >= {"nodes", "edges", "action_mask"}
@@ -389,11 +391,11 @@ def test_the_kl_penalty_is_zero_at_the_reference_and_pulls_back_towards_it():
     )
     agent, reference = CsoAgent(cfg), CsoAgent(cfg)
     reference.load_state_dict(agent.state_dict())
-    env = train_module._make_env(60, False, True, "depth")
+    env = make_env(env_config(60, False, True, "depth"))
     obs, _ = env.reset(seed=0, options={"plan": scene_for_episode(TrainConfig(), 0).floorplan()})
     while obs["action_mask"].sum() < 3:  # a state where the two greedy orders can differ
         obs, *_ = env.step(int(obs["action_mask"].argmax()))
-    tobs = train_module._tensor_obs(obs)
+    tobs = tensor_obs(obs)
     with torch.no_grad():
         agent.actor.prior_weights[1] = 3.0  # moved away from the reference
         action, logprob, _, value = agent.get_action_and_value(tobs)
@@ -463,7 +465,7 @@ def test_a_training_episode_values_its_states_in_one_batch_and_can_hide_the_grou
 
     torch.manual_seed(0)
     agent = CsoAgent(CsoAgentConfig(critic=CriticConfig(widths=(4, 8, 8, 4, 2), hidden=(16, 8))))
-    env = train_module._make_env(60, False, True, "depth")
+    env = make_env(env_config(60, False, True, "depth"))
     plan = scene_for_episode(TrainConfig(), 0).floorplan()
     stored = {}
     for privileged in (True, False):

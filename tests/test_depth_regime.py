@@ -25,8 +25,8 @@ from cso_tutorial.planning.fmm import traversable_map
 from cso_tutorial.planning.local_policy import (
     LocalPolicy,
     LocalPolicyConfig,
+    Safety,
     Status,
-    _Safety,
     arc_poses,
 )
 from cso_tutorial.world import FloorPlan, generate_floorplan
@@ -361,7 +361,7 @@ def test_a_wedged_robot_drives_clear_instead_of_turning_on_the_spot():
     robust._no_progress = 3  # half of stuck_steps = 6
     assert robust._wedged(0.1, None, arcs)  # the arcs were blocked, no progress for 3 steps
     assert not robust._wedged(0.1, None, [(0.0, 0.5)])  # a plain turn, never reversed
-    safety = _Safety(robust, pose, occ)
+    safety = Safety(robust, pose, occ)
     v, w = robust._escape(pose, safety, (0.0, 0.5))
     assert v > 0 and safety.ok(v, w)
     end = safety.clearance(arc_poses(pose, v, w, 0.25, 1))[0]
@@ -378,7 +378,7 @@ def test_a_wedged_robot_turns_one_way_until_it_can_drive_clear():
     x, y, th = 1.9, 1.05, 1.3
     signs = []
     for _ in range(30):
-        safety = _Safety(lp, (x, y, th), occ)
+        safety = Safety(lp, (x, y, th), occ)
         assert not any(safety.ok(v, w) for v, w in lp._forward_lattice()) or signs
         v, w = lp._escape((x, y, th), safety, (0.0, 0.0))
         if v > 0.0:

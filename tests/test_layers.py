@@ -1,10 +1,11 @@
 """The package's layers go one way: read every module's imports with ``ast`` and check them.
 
-Low to high: world (and the leaf helpers ``settings``, ``files``, ``checking``); mapping and viz;
-planning and datasets; exploration and navigation; cso; evaluation; the command layer
-(``commands``), then ``cli``. A module may import its own package and packages of lower layers
-only (so no two packages import each other); world imports nothing of ours but ``checking``, the
-exercises' verdict helpers, which import nothing of ours at all. Imports inside functions count
+Low to high: world (and the leaf helpers ``settings``, ``files``, ``checking``, ``limits``,
+``parallel``); mapping and viz; planning and datasets; exploration and navigation; cso;
+evaluation; the command layer (``commands``), then ``cli``. A module may import its own package
+and packages of lower layers only (so no two packages import each other); world imports nothing
+of ours but ``checking`` (the exercises' verdict helpers) and ``limits`` (the size limits of
+files read from outside), which import nothing of ours at all. Imports inside functions count
 too.
 """
 
@@ -17,7 +18,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1] / "cso_tutorial"
 LAYERS = [
-    {"world", "settings", "files", "checking", "__init__"},
+    {"world", "settings", "files", "checking", "limits", "parallel", "__init__"},
     {"mapping", "viz"},
     {"planning", "datasets"},
     {"exploration", "navigation"},
@@ -28,6 +29,8 @@ LAYERS = [
     {"__main__"},
 ]
 RANK = {name: rank for rank, names in enumerate(LAYERS) for name in names}
+#: The leaf helpers that world may import; they import nothing of ours.
+WORLD_HELPERS = {"checking", "limits"}
 
 
 def unit_of(path: Path) -> str:
@@ -81,9 +84,9 @@ def test_imports_go_down_only(path: Path):
     for target in imported_units(path) - {unit}:
         assert target in RANK, f"{path}: imports unknown unit {target!r}"
         if unit == "world":
-            assert target == "checking", (
-                f"{path}: world imports nothing of ours but the leaf helper checking, "
-                f"found {target!r}"
+            assert target in WORLD_HELPERS, (
+                f"{path}: world imports nothing of ours but the leaf helpers "
+                f"{', '.join(sorted(WORLD_HELPERS))}, found {target!r}"
             )
             continue
         assert RANK[target] < RANK[unit], (
@@ -91,8 +94,9 @@ def test_imports_go_down_only(path: Path):
         )
 
 
-def test_the_leaf_helper_of_the_world_layer_imports_nothing_of_ours():
-    assert imported_units(ROOT / "checking.py") == set()
+@pytest.mark.parametrize("helper", sorted(WORLD_HELPERS | {"files", "parallel"}))
+def test_the_leaf_helpers_import_nothing_of_ours(helper: str):
+    assert imported_units(ROOT / f"{helper}.py") == set()
 
 
 def test_the_checker_sees_violations():

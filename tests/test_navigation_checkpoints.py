@@ -178,3 +178,112 @@ def test_a_pickled_function_schedule_loads_for_prediction_only(tmp_path):
         loaded.lr_schedule(0.5)
     again = load_model(tmp_path / "lambda.zip", learning_rate=LinearDecay(3e-4))
     assert again.lr_schedule(0.5) == pytest.approx(1.5e-4)
+
+
+# ------------------------------------------------------------------------- members and limits
+def _rewrite_member(src: Path, dest: Path, name: str, raw: bytes) -> Path:
+    """Copy the zip ``src`` to ``dest`` with member ``name`` replaced by ``raw``."""
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            zout.writestr(item.filename, raw if item.filename == name else zin.read(item))
+    return dest
+
+
+def test_a_pickle_payload_in_a_weights_member_is_refused_naming_the_member(clean_zip, tmp_path):
+    import io
+
+    import torch
+
+    marker = tmp_path / "pwned"
+    buffer = io.BytesIO()
+    torch.save({"mlp_extractor.weight": _Payload(marker)}, buffer)
+    bad = _rewrite_member(clean_zip, tmp_path / "bad.zip", "policy.pth", buffer.getvalue())
+    with pytest.raises(ValueError) as err:
+        load_model(bad)
+    message = str(err.value)
+    assert message.startswith(f"{bad}: member 'policy.pth': not a readable torch state dict")
+    assert "refused it: UnpicklingError: Unsupported global: GLOBAL io.open" in message
+    assert "\n" not in message and "Re-running" not in message  # no advice to load it unsafely
+    assert not marker.exists()
+
+
+def test_a_weights_member_that_is_no_torch_file_is_refused(clean_zip, tmp_path):
+    bad = _rewrite_member(clean_zip, tmp_path / "bad.zip", "policy.optimizer.pth", b"junk" * 9)
+    with pytest.raises(ValueError, match=r"bad\.zip: member 'policy\.optimizer\.pth': not a"):
+        load_model(bad)
+
+
+def _zip_with_data_of(path: Path, size: int) -> Path:
+    """A zip whose ``data`` member inflates to ``size`` bytes of spaces, written in chunks."""
+    chunk = b" " * (1 << 20)
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zf:
+        with zf.open("data", "w", force_zip64=True) as fh:
+            for _ in range(size // len(chunk)):
+                fh.write(chunk)
+            fh.write(b" " * (size % len(chunk)))
+    return path
+
+
+def test_a_data_member_that_inflates_past_its_limit_is_refused_unread(tmp_path):
+    import tracemalloc
+
+    from cso_tutorial.navigation.checkpoints import MAX_DATA_BYTES
+
+    bomb = _zip_with_data_of(tmp_path / "bomb.zip", 300 * (1 << 20))
+    assert bomb.stat().st_size < 1 << 20  # 300 MB of spaces in a small zip
+    tracemalloc.start()
+    try:
+        with pytest.raises(
+            ValueError,
+            match=rf"bomb\.zip: member 'data' \(uncompressed\) is 314,572,800 bytes, above the "
+            rf"limit of {MAX_DATA_BYTES:,} bytes",
+        ):
+            load_model(bomb)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 8 * (1 << 20)  # the member was never inflated
+
+
+def test_members_beyond_the_limits_are_refused(clean_zip, tmp_path, monkeypatch):
+    import cso_tutorial.navigation.checkpoints as checkpoints
+
+    monkeypatch.setattr(checkpoints, "MAX_MEMBER_BYTES", 1000)
+    with pytest.raises(ValueError, match=r"clean\.zip: member '\w+\.pth' \(uncompressed\) is"):
+        load_model(clean_zip)
+    monkeypatch.undo()
+    monkeypatch.setattr(checkpoints, "MAX_UNPACKED_BYTES", 1000)
+    with pytest.raises(ValueError, match=r"clean\.zip: the members' total is [\d,]+ bytes, above"):
+        load_model(clean_zip)
+    monkeypatch.undo()
+    monkeypatch.setattr(checkpoints, "MAX_ZIP_BYTES", 1000)
+    with pytest.raises(ValueError, match=r"clean\.zip: the model zip is [\d,]+ bytes, above"):
+        load_model(clean_zip)
+    monkeypatch.undo()
+    many = tmp_path / "many.zip"
+    with zipfile.ZipFile(many, "w") as zf:
+        for k in range(checkpoints.MAX_MEMBERS + 1):
+            zf.writestr(f"m{k}", "")
+    with pytest.raises(ValueError, match=rf"many\.zip: {checkpoints.MAX_MEMBERS + 1} members"):
+        load_model(many)
+
+
+def test_a_data_json_nested_too_deeply_is_refused(tmp_path):
+    deep = tmp_path / "deep.zip"
+    with zipfile.ZipFile(deep, "w") as zf:
+        zf.writestr("data", "[" * 100_000 + "]" * 100_000)
+    with pytest.raises(ValueError, match=r"deep\.zip: member 'data': JSON nested too deeply"):
+        load_model(deep)
+    nested = tmp_path / "nested.zip"
+    with zipfile.ZipFile(nested, "w") as zf:
+        zf.writestr("data", json.dumps({"policy_kwargs": [[[[[[[[0]]]]]]]] * 1} | deep_dict(40)))
+    with pytest.raises(ValueError, match=r"nested\.zip: member 'data': JSON nested 41 lists"):
+        load_model(nested)
+
+
+def deep_dict(depth: int) -> dict:
+    """``{"k": {"k": ... {}}}``, ``depth`` objects deep."""
+    value: dict = {}
+    for _ in range(depth - 1):
+        value = {"k": value}
+    return {"deep": value}

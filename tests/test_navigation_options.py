@@ -171,7 +171,7 @@ def test_the_study_command_checks_every_run_before_training(tmp_path, capsys):
 
 
 def test_run_command_records_the_options_and_reparses_to_the_same_spec(tmp_path):
-    from cso_tutorial.cli import _subparsers, build_parser
+    from cso_tutorial.cli import build_parser, subparsers_of
     from cso_tutorial.commands.provenance import command_line
     from cso_tutorial.commands.study import run_command, study_specs
 
@@ -188,12 +188,12 @@ def test_run_command_records_the_options_and_reparses_to_the_same_spec(tmp_path)
     args = parser.parse_args(shlex.split(line)[3:])
     assert study_specs(args) == [plain]
     # the canonical command line of a parsed call (provenance) reparses to the same options
-    args.subparser = _subparsers(parser)["study"]
+    args.subparser = subparsers_of(parser)["study"]
     canonical = command_line(args)
     assert "--curriculum --eval-episodes" in canonical
     assert study_specs(parser.parse_args(shlex.split(canonical)[3:])) == [plain]
     args = parser.parse_args(["study", "--curriculum", "success", "--env", "complex"])
-    args.subparser = _subparsers(parser)["study"]
+    args.subparser = subparsers_of(parser)["study"]
     assert "--curriculum success" in command_line(args)
 
 

@@ -51,7 +51,7 @@ def test_both_envs_are_thin_subclasses_of_one_base():
             "Arguments",
         ):
             assert f"## {section}" in doc, f"{cls.__name__}: no {section} section"
-    params = inspect.signature(nav.ShortRangeNavBase._info).parameters
+    params = inspect.signature(nav.ShortRangeNavBase.episode_info).parameters
     assert params["beam_collision"].kind is inspect.Parameter.KEYWORD_ONLY
     assert params["contact"].kind is inspect.Parameter.KEYWORD_ONLY
 

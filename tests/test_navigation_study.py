@@ -235,13 +235,13 @@ def test_validation_in_the_env_workers_is_the_validation_in_one_process():
     env = study.make_vec_env(spec)
     try:
         model = study.build_model(spec, env)
-        rate, state, successes = study._validation_part(model, spec, range(5))  # one process
+        rate, state, successes = study.validation_part(model, spec, range(5))  # one process
         torch.manual_seed(123)  # the training's generator, somewhere else
         workers = env.unwrapped
         calls = []
         run = workers.run_in_workers
         workers.run_in_workers = lambda fn, args: calls.append(args) or run(fn, args)
-        assert study._validate(model, spec) == rate
+        assert study.validate_model(model, spec) == rate
         assert [[a[2] for a in args] for args in calls] == [[range(0, 3), range(3, 5)]]  # split
         assert torch.equal(torch.get_rng_state(), state)  # left where the last episode left it
         assert len(successes) == 5 and rate == sum(successes) / 5

@@ -280,11 +280,11 @@ def test_exercise_checkers_accept_the_reference_and_reject_a_wrong_answer():
 
 
 def test_footprint_perimeter_points_are_cached_read_only_and_exact():
-    from cso_tutorial.planning.local_policy import _perimeter_points, footprint_perimeter_cells
+    from cso_tutorial.planning.local_policy import footprint_perimeter_cells, perimeter_points
     from cso_tutorial.world import LIMO
 
-    a = _perimeter_points(0.2, 0.15, 0.025)
-    assert a is _perimeter_points(0.2, 0.15, 0.025)  # one array per footprint
+    a = perimeter_points(0.2, 0.15, 0.025)
+    assert a is perimeter_points(0.2, 0.15, 0.025)  # one array per footprint
     assert not a.flags.writeable
     # 17 points along each long side, 13 along each short side, corners included.
     assert a.shape == (2 * 17 + 2 * 13, 2)

@@ -7,7 +7,7 @@ import pytest
 
 from cso_tutorial.exploration import ExplorationEnv, make_config, make_policy, rrt
 from cso_tutorial.exploration.policies import POLICIES
-from cso_tutorial.exploration.rrt import RRTInfoPolicy, _path_gains
+from cso_tutorial.exploration.rrt import RRTInfoPolicy, path_gains
 from cso_tutorial.mapping.disc import disc_mask
 from cso_tutorial.world import generate_floorplan
 
@@ -96,7 +96,7 @@ def test_path_gains_count_each_unknown_cell_once():
     ij = rng.integers([0, 0], [40, 50], size=(25, 2))
     parent = np.array([-1] + [int(rng.integers(k)) for k in range(1, 25)])
     radius = 3.5
-    got = _path_gains(ij, parent, unknown, radius)
+    got = path_gains(ij, parent, unknown, radius)
     r = disc_mask(radius).shape[0] // 2
     ii, jj = np.mgrid[0:40, 0:50]
     for k in range(25):

@@ -363,20 +363,20 @@ def test_sparse_and_dense_ray_casting_agree_exactly():
     caster = RayCaster(plan.boxes, [[plan.start[0] + 1.0, plan.start[1], 0.2]])
     rng = np.random.default_rng(0)
     ii, jj = np.nonzero(plan.reachable)
-    limit = lidar_module._DENSE_LIMIT
+    limit = lidar_module.DENSE_LIMIT
     try:
         for spec in (YDLIDAR_X2L, PIONEER_LIDAR):
             for _ in range(50):
                 k = rng.integers(len(ii))
                 x, y = (float(v) for v in plan.cell_to_world(ii[k], jj[k]))
                 directions = rng.uniform(-np.pi, np.pi) + spec.angles()
-                lidar_module._DENSE_LIMIT = 10**12
+                lidar_module.DENSE_LIMIT = 10**12
                 dense = caster.cast(x, y, directions, spec.range_max)
-                lidar_module._DENSE_LIMIT = 0
+                lidar_module.DENSE_LIMIT = 0
                 sparse = caster.cast(x, y, directions, spec.range_max)
                 assert np.array_equal(dense, sparse)
     finally:
-        lidar_module._DENSE_LIMIT = limit
+        lidar_module.DENSE_LIMIT = limit
 
 
 def test_scan_needs_a_lidar():

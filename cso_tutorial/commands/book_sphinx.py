@@ -24,7 +24,7 @@ def _api(module: str) -> tuple[str, str]:
     return f"api/{top}", f"module-{module}"
 
 
-def _resolve(text: str, has_source) -> tuple[str, str] | None:
+def resolve_link(text: str, has_source) -> tuple[str, str] | None:
     """``(page, anchor)`` of the source ``text`` names, or None.
 
     ``has_source(module, qualname="")`` says whether ``viewcode`` made a source page for
@@ -85,7 +85,7 @@ def link_library_code(app, doctree, docname) -> None:
     for literal in list(doctree.findall(nodes.literal)):
         if isinstance(literal.parent, nodes.reference):
             continue
-        target = _resolve(literal.astext(), has_source)
+        target = resolve_link(literal.astext(), has_source)
         if target is None:
             continue
         page, anchor = target

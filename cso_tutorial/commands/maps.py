@@ -15,7 +15,7 @@ from ..files import atomic_savefig, check_output_dir
 from ..settings import data_dir
 from ..world.floorplan import FloorPlan
 from ..world.generate import generate_floorplan
-from ..world.mapio import load_map, save_map
+from ..world.mapio import check_file, load_map, save_map
 from ..world.robots import LIMO, PIONEER_3AT, PIONEER_LIDAR, YDLIDAR_X2L, RobotSpec
 
 #: The map ``show-map`` and ``explore`` use when none is given.
@@ -57,8 +57,9 @@ def plan_from_args(args: argparse.Namespace, robot: RobotSpec) -> FloorPlan:
 
     Raises:
         FileNotFoundError: ``--map`` names no file.
-        ValueError: a bad resolution or start pose (not finite, off the free space, or the
-            ``robot``'s footprint overlapping a wall there).
+        ValueError: ``--map`` names a folder or a bad map file (see
+            :func:`~cso_tutorial.world.mapio.load_map`); a bad resolution or start pose (not
+            finite, off the free space, or the ``robot``'s footprint overlapping a wall there).
     """
     if getattr(args, "category", None):
         if args.resolution is not None:
@@ -66,8 +67,7 @@ def plan_from_args(args: argparse.Namespace, robot: RobotSpec) -> FloorPlan:
         plan = generate_floorplan(args.category, args.seed)
     else:
         path = Path(args.map) if args.map else default_map_path()
-        if not path.is_file():
-            raise FileNotFoundError(f"--map: no such map file: {path}")
+        check_file(path, "--map: map file")
         if path.suffix.lower() not in (".yaml", ".yml") and args.resolution is None:
             raise ValueError(
                 f"--map {path}: a bare image has no resolution; pass --resolution "

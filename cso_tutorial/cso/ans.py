@@ -59,12 +59,11 @@ from .comparators import (
     check_bool,
     check_int,
     check_seed,
-    episode_setup,
     load_comparator,
     train_from_call,
 )
 from .critic import CnnCritic, CriticConfig
-from .ppo import PPOConfig, RolloutBuffer
+from .ppo import PPOConfig
 from .train import EXPLORABLE_CHANNEL
 
 #: Registry name, checkpoint kind, and where the default checkpoint lives (under ``data/``).
@@ -428,88 +427,30 @@ def _map_obs(obs: dict, privileged: bool) -> dict[str, torch.Tensor]:
     return {"map": maps.to(torch.uint8)}
 
 
-def run_ans_episode(
-    env,
-    agent: AnsAgent,
-    plan,
-    reset_seed: int,
-    buffer: RolloutBuffer,
-    gen: torch.Generator,
-    gamma: float,
-    reward_scale: float,
-    gamma_per_local_step: float | None = None,
-    privileged: bool = True,
-) -> dict:
-    """Explore one scene with the sampling policy, appending transitions to ``buffer``: CSO's
-    episode loop (:func:`~.train.run_training_episode`) with a goal point as the action, executed
-    as :func:`goal_to_frontier_row`.
+class AnsEpisodeAdapter:
+    """ANS's view of a training episode (:mod:`.rollout`): the map channels, the action a goal
+    point, executed as :func:`goal_to_frontier_row`."""
 
-    Returns:
-        The episode row: ``return`` (unscaled), ``steps`` (decisions), ``local_steps``,
-        ``coverage``.
-    """
-    obs, info = env.reset(seed=reset_seed, options={"plan": plan})
-    total, steps, first = 0.0, 0, len(buffer)
-    while np.asarray(obs["action_mask"]).any():
-        tobs = _map_obs(obs, privileged)
-        with torch.no_grad():
-            dist = agent.distribution(tobs)
-            action = dist.sample(gen)
-            logprob = dist.log_prob(action)
-        row = goal_to_frontier_row(GoalGaussian.goal(action)[0].double().numpy(), info)
-        obs, reward, terminated, truncated, info = env.step(row)
-        total += reward
-        steps += 1
-        r = reward * reward_scale
-        if gamma_per_local_step is None:
-            discount = gamma
-        else:
-            discount = gamma_per_local_step ** max(len(info["local_curve"]["step"]), 1)
-        ended = terminated or truncated or not np.asarray(obs["action_mask"]).any()
-        if truncated and not terminated:  # out of budget, not finished: bootstrap
-            with torch.no_grad():
-                r += discount * float(agent.get_value(_map_obs(obs, privileged))[0])
-        buffer.add(
-            tobs,
-            action,
-            logprob,
-            torch.tensor([r]),
-            torch.tensor([float(ended)]),
-            torch.zeros(1),  # valued below, in one batch
-            None if gamma_per_local_step is None else torch.tensor([discount]),
-        )
-        if ended:
-            break
-    if len(buffer) > first:
-        with torch.no_grad():
-            maps = torch.cat([o["map"] for o in buffer.obs[first:]])
-            values = agent.get_value({"map": maps})
-        buffer.values[first:] = list(values[:, None])
-    return {
-        "return": total,
-        "steps": steps,
-        "local_steps": info["steps"],
-        "coverage": info["coverage"],
-    }
+    value_keys = ("map",)
+
+    def __init__(self, privileged: bool = True) -> None:
+        self.privileged = privileged
+
+    def reset(self, obs: dict, info: dict) -> None:
+        pass
+
+    def observe(self, obs: dict, info: dict) -> dict[str, torch.Tensor]:
+        return _map_obs(obs, self.privileged)
+
+    def env_action(self, action: torch.Tensor, info: dict) -> int:
+        return goal_to_frontier_row(GoalGaussian.goal(action)[0].double().numpy(), info)
+
+    def final_obs(self, obs: dict, info: dict) -> dict[str, torch.Tensor]:
+        return _map_obs(obs, self.privileged)
 
 
-def _ans_episode(config: ComparatorTrainConfig, agent, env, episode: int):
-    scene, plan, reset_seed, gen = episode_setup(config, episode)
-    buffer = RolloutBuffer()
-    row = run_ans_episode(
-        env,
-        agent,
-        plan,
-        reset_seed,
-        buffer,
-        gen,
-        config.ppo.gamma,
-        config.reward_scale,
-        config.gamma_per_local_step,
-        privileged=config.critic_input == "privileged",
-    )
-    row.update(episode=episode, scene=scene.name, category=scene.category)
-    return buffer, row
+def _adapter(config: ComparatorTrainConfig, agent: AnsAgent) -> AnsEpisodeAdapter:
+    return AnsEpisodeAdapter(privileged=config.critic_input == "privileged")
 
 
 CARD = Card(
@@ -592,7 +533,7 @@ def train_ans(
         kind=KIND,
         agent_cls=AnsAgent,
         agent_config=agent,
-        episode_fn=_ans_episode,
+        adapter_fn=_adapter,
         card=CARD,
         out=out,
         ppo=default_ppo() if ppo is None else ppo,

@@ -79,16 +79,15 @@ from ..settings import data_dir
 from .comparators import (
     Card,
     ComparatorTrainConfig,
-    _check_real,
     check_bool,
     check_int,
+    check_real,
     check_seed,
-    episode_setup,
     load_comparator,
     train_from_call,
 )
 from .masks import MaskedCategorical
-from .ppo import PPOConfig, RolloutBuffer
+from .ppo import PPOConfig
 
 #: Registry name, checkpoint kind, and where the default checkpoint lives (under ``data/``).
 NAME, KIND = "ariadne", "ariadne-ppo"
@@ -135,12 +134,12 @@ class GraphConfig:
     """utility range, metres; None: the env's ``r_info_m``"""
 
     def __post_init__(self) -> None:
-        _check_real("spacing_m", self.spacing_m, 0.0, math.inf, low_open=True)
-        _check_real("edge_m", self.edge_m, 0.0, math.inf, low_open=True)
+        check_real("spacing_m", self.spacing_m, 0.0, math.inf, low_open=True)
+        check_real("edge_m", self.edge_m, 0.0, math.inf, low_open=True)
         check_int("k", self.k, 2)
         check_int("max_nodes", self.max_nodes, 2)
         if self.sensor_range_m is not None:
-            _check_real("sensor_range_m", self.sensor_range_m, 0.0, math.inf, low_open=True)
+            check_real("sensor_range_m", self.sensor_range_m, 0.0, math.inf, low_open=True)
 
 
 @dataclass
@@ -660,88 +659,38 @@ def default_ppo() -> PPOConfig:
     )
 
 
-def run_ariadne_episode(
-    env,
-    agent: AriadneAgent,
-    plan,
-    reset_seed: int,
-    buffer: RolloutBuffer,
-    gen: torch.Generator,
-    gamma: float,
-    reward_scale: float,
-    gamma_per_local_step: float | None = None,
-) -> dict:
-    """Explore one scene with the sampling policy, appending transitions to ``buffer`` (ANS's
-    loop, :func:`~.ans.run_ans_episode`, with a neighbour slot as the action, executed as
-    :func:`viewpoint_to_frontier_row`)."""
-    gc = agent.config.graph
-    obs, info = env.reset(seed=reset_seed, options={"plan": plan})
-    trail = np.zeros((0, 2))
-    total, steps, first = 0.0, 0, len(buffer)
-    while np.asarray(obs["action_mask"]).any():
-        trail = np.concatenate([trail, trail_points(info)])
-        graph = build_viewpoint_graph(info["known_map"], gc, trail)
-        tobs = graph_obs(graph, gc.max_nodes)
-        with torch.no_grad():
-            dist = agent.distribution(tobs)
-            action = dist.sample(gen)
-            logprob = dist.log_prob(action)
-        row = viewpoint_to_frontier_row(graph.xy[int(graph.neighbors[0, int(action[0])])], info)
-        obs, reward, terminated, truncated, info = env.step(row)
-        total += reward
-        steps += 1
-        r = reward * reward_scale
-        if gamma_per_local_step is None:
-            discount = gamma
-        else:
-            discount = gamma_per_local_step ** max(len(info["local_curve"]["step"]), 1)
-        ended = terminated or truncated or not np.asarray(obs["action_mask"]).any()
-        if truncated and not terminated:  # out of budget, not finished: bootstrap
-            nxt = build_viewpoint_graph(
-                info["known_map"], gc, np.concatenate([trail, trail_points(info)])
-            )
-            with torch.no_grad():
-                r += discount * float(agent.get_value(graph_obs(nxt, gc.max_nodes))[0])
-        buffer.add(
-            tobs,
-            action,
-            logprob,
-            torch.tensor([r]),
-            torch.tensor([float(ended)]),
-            torch.zeros(1),  # valued below, in one batch
-            None if gamma_per_local_step is None else torch.tensor([discount]),
+class AriadneEpisodeAdapter:
+    """ARiADNE's view of a training episode (:mod:`.rollout`): the viewpoint graph of the known
+    map and the trail so far, the action a neighbour slot of the robot's node, executed as
+    :func:`viewpoint_to_frontier_row`."""
+
+    value_keys = OBS_KEYS
+
+    def __init__(self, graph_config) -> None:
+        self.gc = graph_config
+
+    def reset(self, obs: dict, info: dict) -> None:
+        self.trail = np.zeros((0, 2))
+        self.graph = None
+
+    def observe(self, obs: dict, info: dict) -> dict[str, torch.Tensor]:
+        self.trail = np.concatenate([self.trail, trail_points(info)])
+        self.graph = build_viewpoint_graph(info["known_map"], self.gc, self.trail)
+        return graph_obs(self.graph, self.gc.max_nodes)
+
+    def env_action(self, action: torch.Tensor, info: dict) -> int:
+        slot = int(self.graph.neighbors[0, int(action[0])])
+        return viewpoint_to_frontier_row(self.graph.xy[slot], info)
+
+    def final_obs(self, obs: dict, info: dict) -> dict[str, torch.Tensor]:
+        trail = np.concatenate([self.trail, trail_points(info)])
+        return graph_obs(
+            build_viewpoint_graph(info["known_map"], self.gc, trail), self.gc.max_nodes
         )
-        if ended:
-            break
-    if len(buffer) > first:
-        with torch.no_grad():
-            batch = {k: torch.cat([o[k] for o in buffer.obs[first:]]) for k in OBS_KEYS}
-            values = agent.get_value(batch)
-        buffer.values[first:] = list(values[:, None])
-    return {
-        "return": total,
-        "steps": steps,
-        "local_steps": info["steps"],
-        "coverage": info["coverage"],
-    }
 
 
-def _ariadne_episode(config: ComparatorTrainConfig, agent, env, episode: int):
-    scene, plan, reset_seed, gen = episode_setup(config, episode)
-    buffer = RolloutBuffer()
-    row = run_ariadne_episode(
-        env,
-        agent,
-        plan,
-        reset_seed,
-        buffer,
-        gen,
-        config.ppo.gamma,
-        config.reward_scale,
-        config.gamma_per_local_step,
-    )
-    row.update(episode=episode, scene=scene.name, category=scene.category)
-    return buffer, row
+def _adapter(config: ComparatorTrainConfig, agent: AriadneAgent) -> AriadneEpisodeAdapter:
+    return AriadneEpisodeAdapter(agent.config.graph)
 
 
 CARD = Card(
@@ -825,7 +774,7 @@ def train_ariadne(
         kind=KIND,
         agent_cls=AriadneAgent,
         agent_config=agent,
-        episode_fn=_ariadne_episode,
+        adapter_fn=_adapter,
         card=CARD,
         out=out,
         ppo=default_ppo() if ppo is None else ppo,

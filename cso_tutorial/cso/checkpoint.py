@@ -23,6 +23,12 @@ How a save survives an interruption (Ctrl-C, a crash, a full disk) at any moment
 Everything is read back with ``torch.load(..., weights_only=True)``: no pickled code runs. A
 missing file raises FileNotFoundError; a corrupt file, an unknown format, weights that do not fit
 the config or hold NaN/inf, or a mismatched pair raise ValueError naming the file.
+
+**Limits** (:mod:`cso_tutorial.limits`): ``config.json`` is read only up to
+:data:`MAX_CONFIG_BYTES` (1 MiB) and nested at most :data:`MAX_CONFIG_DEPTH` (32) levels; a
+torch file (``agent.pt``, ``train_state.pt``) up to :data:`MAX_TORCH_BYTES` (256 MiB, its zip's
+members unpacked included), in ``torch.save``'s zip format. The shipped checkpoints' largest
+``agent.pt`` is 8.3 MB and their ``config.json`` 5 kB.
 """
 
 from __future__ import annotations
@@ -31,20 +37,26 @@ import hashlib
 import io
 import json
 import warnings
+from collections.abc import Iterable
 from pathlib import Path
 
 import torch
 
 from ..files import atomic_write_bytes, atomic_write_text
+from ..limits import MiB, load_torch, parse_json, read_bytes
 from .agents import CsoAgent, CsoAgentConfig
 
 FORMAT = 1
 CONFIG_FILE, AGENT_FILE, TRAIN_STATE_FILE = "config.json", "agent.pt", "train_state.pt"
 #: Keys :func:`save_checkpoint` adds to ``train_state.pt`` (the agent's weights and architecture).
 AGENT_STATE_KEY, AGENT_CONFIG_KEY = "agent", "agent_config"
+#: Limits on what is read (see the module docstring).
+MAX_CONFIG_BYTES = 1 * MiB
+MAX_CONFIG_DEPTH = 32
+MAX_TORCH_BYTES = 256 * MiB
 
 
-def _save_torch(path: Path, obj) -> str:
+def save_torch(path: Path, obj) -> str:
     """``torch.save`` ``obj`` to ``path`` atomically; return the SHA-256 of the bytes written."""
     buffer = io.BytesIO()
     torch.save(obj, buffer)
@@ -82,14 +94,14 @@ def save_checkpoint(
         )
     folder.mkdir(parents=True, exist_ok=True)
     weights = agent.state_dict()
-    digest = _save_torch(folder / AGENT_FILE, weights)
+    digest = save_torch(folder / AGENT_FILE, weights)
     if train_state is not None:
         full = {
             **train_state,
             AGENT_STATE_KEY: weights,
             AGENT_CONFIG_KEY: agent.config.to_dict(),
         }
-        _save_torch(folder / TRAIN_STATE_FILE, full)
+        save_torch(folder / TRAIN_STATE_FILE, full)
     config = {
         "format": FORMAT,
         "agent": agent.config.to_dict(),
@@ -105,28 +117,28 @@ def read_config(folder: str | Path) -> dict:
     path = Path(folder) / CONFIG_FILE
     if not path.is_file():
         raise FileNotFoundError(f"checkpoint config not found: {path}")
-    try:
-        config = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as err:
-        raise ValueError(f"{path}: not valid JSON ({err})") from err
+    hint = "cso_tutorial.cso.checkpoint.MAX_CONFIG_BYTES sets it"
+    raw = read_bytes(path, MAX_CONFIG_BYTES, "the checkpoint config", hint)
+    config = parse_json(raw, str(path), MAX_CONFIG_DEPTH)
     if not isinstance(config, dict) or config.get("format") != FORMAT:
         got = config.get("format") if isinstance(config, dict) else type(config).__name__
         raise ValueError(f"{path}: field 'format' must be {FORMAT}, got {got!r}")
     return config
 
 
-def _torch_load(path: Path) -> tuple[object, str]:
-    """``torch.load(..., weights_only=True)`` of ``path`` and the SHA-256 of the bytes read."""
+def torch_load(
+    path: Path, limit: int | None = None, hint: str = "cso_tutorial.cso.checkpoint.MAX_TORCH_BYTES"
+) -> tuple[object, str]:
+    """``torch.load(..., weights_only=True)`` of ``path`` and the SHA-256 of the bytes read.
+
+    ``limit`` (default :data:`MAX_TORCH_BYTES`) bounds the file and its members unpacked;
+    ``hint`` names the constant that sets it, for the message.
+    """
     if not path.is_file():
         raise FileNotFoundError(f"checkpoint file not found: {path}")
-    data = path.read_bytes()
-    try:
-        obj = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
-    except Exception as err:  # torch raises several types for corrupt/unsafe files
-        raise ValueError(
-            f"{path}: not a readable torch state dict ({type(err).__name__}: "
-            f"{str(err).splitlines()[0] if str(err) else ''})"
-        ) from err
+    limit = MAX_TORCH_BYTES if limit is None else limit
+    data = read_bytes(path, limit, "the torch file", f"{hint} sets it")
+    obj = load_torch(data, str(path), limit, f"{hint} sets it")
     return obj, hashlib.sha256(data).hexdigest()
 
 
@@ -186,7 +198,7 @@ def load_agent(folder: str | Path) -> tuple[CsoAgent, dict]:
     folder = Path(folder)
     config = read_config(folder)
     path = folder / AGENT_FILE
-    state, digest = _torch_load(path)
+    state, digest = torch_load(path)
     expected = config.get("agent_sha256")
     if expected is not None and digest != expected:
         raise ValueError(
@@ -200,9 +212,13 @@ def load_agent(folder: str | Path) -> tuple[CsoAgent, dict]:
     return agent, config
 
 
-def load_train_state(folder: str | Path) -> tuple[CsoAgent, dict]:
+def load_train_state(folder: str | Path, required: Iterable[str] = ()) -> tuple[CsoAgent, dict]:
     """The agent and the training state of a checkpoint folder's ``train_state.pt`` (for
     ``--resume``), all from that one file.
+
+    Args:
+        folder: The checkpoint folder.
+        required: Keys the state must hold (those the caller's ``train_state`` had when saved).
 
     Returns:
         ``(agent, state)``: the agent in eval mode and the dict passed to :func:`save_checkpoint`
@@ -211,13 +227,22 @@ def load_train_state(folder: str | Path) -> tuple[CsoAgent, dict]:
 
     Raises:
         FileNotFoundError: ``train_state.pt`` is missing.
-        ValueError: it is corrupt, not a dict, or holds weights that do not fit or hold NaN/inf.
+        ValueError: it is corrupt, not a dict, lacks a ``required`` key (all missing ones are
+            named), or holds weights that do not fit or hold NaN/inf.
     """
     folder = Path(folder)
     path = folder / TRAIN_STATE_FILE
-    state, _ = _torch_load(path)
+    state, _ = torch_load(path)
     if not isinstance(state, dict):
         raise ValueError(f"{path}: expected a dict, got {type(state).__name__}")
+    required = tuple(required)
+    missing = [key for key in required if key not in state]
+    if missing:
+        raise ValueError(
+            f"{path}: missing required key(s) {', '.join(map(repr, missing))}; a resumable "
+            f"training state holds {', '.join(map(repr, required))} (the file is damaged or "
+            "was not written by this training)"
+        )
     state = dict(state)
     if AGENT_STATE_KEY not in state:
         warnings.warn(

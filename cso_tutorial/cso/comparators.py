@@ -30,7 +30,6 @@ from __future__ import annotations
 import csv
 import io
 import math
-import multiprocessing as mp
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -40,11 +39,15 @@ import numpy as np
 import torch
 from torch import nn
 
+from ..exploration.env import ExplorationConfig, make_config
+from ..exploration.factory import make_env, shared_env
 from ..files import atomic_open, atomic_write_text, check_output_dir
-from .checkpoint import AGENT_FILE, CONFIG_FILE, _torch_load, check_finite, read_config
+from ..parallel import map_in_order
+from .checkpoint import AGENT_FILE, CONFIG_FILE, check_finite, read_config, torch_load
 from .checkpoint import save_checkpoint as _save_checkpoint
 from .ppo import PPOConfig, RolloutBuffer, make_optimizer, ppo_update, set_progress
-from .train import CRITIC_INPUTS, _episode_generator, scene_for_episode
+from .rollout import EpisodeAdapter, episode_generator, reset_seed, run_episode
+from .train import CRITIC_INPUTS, scene_for_episode
 
 #: The two logs of a comparator run.
 TRAIN_LOG, EPISODES_LOG, CARD = "train_log.csv", "episodes.csv", "README.md"
@@ -86,7 +89,7 @@ def check_bool(name: str, value) -> bool:
     return bool(value)
 
 
-def _check_real(name: str, value, low: float, high: float, low_open: bool = False) -> float:
+def check_real(name: str, value, low: float, high: float, low_open: bool = False) -> float:
     real = isinstance(value, int | float | np.integer | np.floating) and not isinstance(
         value, bool | np.bool_
     )
@@ -140,14 +143,14 @@ class ComparatorTrainConfig:
         check_int("workers", self.workers, 1)
         check_int("episodes_per_update", self.episodes_per_update, 1)
         check_int("max_local_steps", self.max_local_steps, 1)
-        _check_real("curriculum_fraction", self.curriculum_fraction, 0.0, 1.0)
+        check_real("curriculum_fraction", self.curriculum_fraction, 0.0, 1.0)
         check_bool("random_start", self.random_start)
         if self.sensor not in REGIMES:
             raise ValueError(f"sensor must be one of {', '.join(REGIMES)}, got {self.sensor!r}")
-        _check_real("path_cost_per_m", self.path_cost_per_m, 0.0, math.inf)
-        _check_real("reward_scale", self.reward_scale, 0.0, math.inf, low_open=True)
+        check_real("path_cost_per_m", self.path_cost_per_m, 0.0, math.inf)
+        check_real("reward_scale", self.reward_scale, 0.0, math.inf, low_open=True)
         if self.gamma_per_local_step is not None:
-            _check_real("gamma_per_local_step", self.gamma_per_local_step, 0.0, 1.0, True)
+            check_real("gamma_per_local_step", self.gamma_per_local_step, 0.0, 1.0, True)
         if self.critic_input not in CRITIC_INPUTS:
             raise ValueError(
                 f"critic_input must be one of {', '.join(CRITIC_INPUTS)}, got {self.critic_input!r}"
@@ -167,13 +170,10 @@ class ComparatorTrainConfig:
 # Episodes
 
 
-def make_rollout_env(config: ComparatorTrainConfig):
-    """The training env of ``config``: the decision-level model of an exploration env with the
-    critic's map channels, the ``"area"`` reward and ``config.path_cost_per_m``."""
-    from ..exploration.decision_model import ModelRolloutEnv
-    from ..exploration.env import ExplorationEnv, make_config
-
-    cfg = make_config(
+def env_config(config: ComparatorTrainConfig) -> ExplorationConfig:
+    """The training env's config: the critic's map channels, the ``"area"`` reward and
+    ``config.path_cost_per_m``."""
+    return make_config(
         max_steps=config.max_local_steps,
         random_start=config.random_start,
         map_channels=True,
@@ -181,19 +181,16 @@ def make_rollout_env(config: ComparatorTrainConfig):
         reward="area",
         path_cost_per_m=config.path_cost_per_m,
     )
-    return ModelRolloutEnv(ExplorationEnv(plan=None, category="small", config=cfg))
 
 
-# One rollout env per process (and per env setting), built on first use.
-_ENVS: dict = {}
+def make_rollout_env(config: ComparatorTrainConfig):
+    """A new training env of ``config``: the decision-level model of :func:`env_config`."""
+    return make_env(env_config(config), model=True)
 
 
 def rollout_env(config: ComparatorTrainConfig):
     """This process's training env for ``config`` (built once, reused by later episodes)."""
-    key = (config.max_local_steps, config.random_start, config.sensor, config.path_cost_per_m)
-    if key not in _ENVS:
-        _ENVS[key] = make_rollout_env(config)
-    return _ENVS[key]
+    return shared_env(env_config(config), model=True)
 
 
 def episode_setup(config: ComparatorTrainConfig, episode: int):
@@ -203,26 +200,50 @@ def episode_setup(config: ComparatorTrainConfig, episode: int):
     return (
         scene,
         scene.floorplan(),
-        config.seed * 1_000_003 + episode,
-        _episode_generator(config, episode),
+        reset_seed(config.seed, episode),
+        episode_generator(config.seed, episode),
     )
 
 
-#: ``episode_fn(config, agent, env, episode) -> (buffer, row)``: one training episode.
-EpisodeFn = Callable[[ComparatorTrainConfig, nn.Module, object, int], tuple[RolloutBuffer, dict]]
+#: ``adapter_fn(config, agent) -> EpisodeAdapter``: what a comparator's agent sees in a training
+#: episode and what its action means (:class:`~.rollout.EpisodeAdapter`).
+AdapterFn = Callable[[ComparatorTrainConfig, nn.Module], EpisodeAdapter]
+
+
+def training_episode(
+    adapter_fn: AdapterFn, config: ComparatorTrainConfig, agent: nn.Module, env, episode: int
+) -> tuple[RolloutBuffer, dict]:
+    """Training episode ``episode`` (:func:`episode_setup`) in its own buffer: the semi-MDP
+    episode of :func:`~.rollout.run_episode` with the comparator's adapter; ``(buffer, row)``."""
+    scene, plan, seed, gen = episode_setup(config, episode)
+    buffer = RolloutBuffer()
+    row = run_episode(
+        env,
+        agent,
+        adapter_fn(config, agent),
+        plan,
+        seed,
+        buffer,
+        gen,
+        config.ppo.gamma,
+        config.reward_scale,
+        config.gamma_per_local_step,
+    )
+    row.update(episode=episode, scene=scene.name, category=scene.category)
+    return buffer, row
 
 
 def _episode_job(job: tuple) -> tuple[RolloutBuffer, dict]:
     """One training episode in a worker process: the agent rebuilt from its state."""
-    episode_fn, agent_cls, agent_config, state, config, episode = job
+    adapter_fn, agent_cls, agent_config, state, config, episode = job
     torch.set_num_threads(1)
     agent = agent_cls(agent_config)
     agent.load_state_dict(state)
-    return episode_fn(config, agent, rollout_env(config), episode)
+    return training_episode(adapter_fn, config, agent, rollout_env(config), episode)
 
 
 def collect_episodes(
-    episode_fn: EpisodeFn,
+    adapter_fn: AdapterFn,
     agent: nn.Module,
     config: ComparatorTrainConfig,
     episodes: range,
@@ -230,11 +251,11 @@ def collect_episodes(
     """The transitions of ``episodes`` in one buffer and their rows (``workers`` processes)."""
     if config.workers > 1 and len(episodes) > 1:
         state = {k: v.detach().clone() for k, v in agent.state_dict().items()}
-        jobs = [(episode_fn, type(agent), agent.config, state, config, e) for e in episodes]
-        with mp.get_context("fork").Pool(min(config.workers, len(jobs))) as pool:
-            results = pool.map(_episode_job, jobs, chunksize=1)
+        jobs = [(adapter_fn, type(agent), agent.config, state, config, e) for e in episodes]
+        results = map_in_order(_episode_job, jobs, config.workers)
     else:
-        results = [episode_fn(config, agent, rollout_env(config), e) for e in episodes]
+        env = rollout_env(config)
+        results = [training_episode(adapter_fn, config, agent, env, e) for e in episodes]
     buffer = RolloutBuffer()
     rows = []
     for part, row in results:
@@ -277,7 +298,7 @@ def load_comparator(folder: str | Path, kind: str, agent_cls, config_cls) -> tup
             "(a checkpoint of another policy)"
         )
     path = folder / AGENT_FILE
-    state, digest = _torch_load(path)
+    state, digest = torch_load(path)
     if config.get("agent_sha256") not in (None, digest):
         raise ValueError(
             f"{path} is not the file {folder / CONFIG_FILE} was saved with (its SHA-256 differs "
@@ -396,7 +417,7 @@ def train_comparator(
     agent_config,
     config: ComparatorTrainConfig,
     out: str | Path,
-    episode_fn: EpisodeFn,
+    adapter_fn: AdapterFn,
     card: Card,
     command: str,
     progress: bool = False,
@@ -430,7 +451,7 @@ def train_comparator(
                 clip = set_progress(optimizer, config.ppo, 1.0 - (update - 1) / n)
                 first = (update - 1) * config.episodes_per_update
                 episodes = range(first, min(first + config.episodes_per_update, config.episodes))
-                buffer, rows = collect_episodes(episode_fn, agent, config, episodes)
+                buffer, rows = collect_episodes(adapter_fn, agent, config, episodes)
                 stats = {}
                 if len(buffer) > 1:
                     rollout = buffer.stacked()
@@ -475,7 +496,7 @@ def train_from_call(
     kind: str,
     agent_cls,
     agent_config,
-    episode_fn: EpisodeFn,
+    adapter_fn: AdapterFn,
     card: Card,
     out: str | Path,
     ppo: PPOConfig,
@@ -500,7 +521,7 @@ def train_from_call(
         agent_config=agent_config,
         config=config,
         out=out,
-        episode_fn=episode_fn,
+        adapter_fn=adapter_fn,
         card=card,
         command=command,
         progress=progress,

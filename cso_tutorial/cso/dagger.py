@@ -22,31 +22,25 @@ on from the next.
 
 from __future__ import annotations
 
-import multiprocessing as mp
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from ..exploration.env import make_config
+from ..exploration.factory import shared_env
 from ..exploration.scenes import Scene
+from ..parallel import map_in_order
 from .agents import CsoAgent, CsoAgentConfig
 from .imitation import GRAPH_KEYS, collect_dagger
 
-# One env and one expert per worker process, built on first use.
-_CACHE: dict = {}
-
 
 def _env(sensor: str, max_local_steps: int | None, random_start: bool):
-    from ..exploration.env import ExplorationEnv, make_config
-
-    key = ("env", sensor, max_local_steps, random_start)
-    if key not in _CACHE:
-        cfg = make_config(
-            sensor=sensor, max_steps=max_local_steps, random_start=random_start, map_channels=False
-        )
-        _CACHE[key] = ExplorationEnv(plan=None, category="middle", config=cfg)
-    return _CACHE[key]
+    """This worker's labelling env (:func:`~cso_tutorial.exploration.factory.shared_env`)."""
+    cfg = make_config(
+        sensor=sensor, max_steps=max_local_steps, random_start=random_start, map_channels=False
+    )
+    return shared_env(cfg, category="middle")
 
 
 def _agent(agent_config: dict, state: dict) -> CsoAgent:
@@ -97,14 +91,6 @@ def _score_one(job: tuple) -> dict:
     }
 
 
-def _map(fn: Callable, jobs: list, workers: int) -> list:
-    """``fn`` over ``jobs`` in order, in ``workers`` processes (1: in this one)."""
-    if workers <= 1 or len(jobs) <= 1:
-        return [fn(j) for j in jobs]
-    with mp.get_context("fork").Pool(min(workers, len(jobs))) as pool:
-        return pool.map(fn, jobs, chunksize=1)
-
-
 def label_episodes(
     agent: CsoAgent,
     expert: str,
@@ -127,7 +113,7 @@ def label_episodes(
         (cfg, state, expert, scene, reset_seed, sample_seed, sensor, max_local_steps, beta)
         for scene, reset_seed, sample_seed in episodes
     ]
-    parts = _map(_label_one, jobs, workers)
+    parts = map_in_order(_label_one, jobs, workers)
     merged = {k: torch.cat([p[k] for p in parts]) for k in parts[0]}
     merged["episode"] = torch.cat(
         [torch.full((len(p["actions"]),), i, dtype=torch.long) for i, p in enumerate(parts)]
@@ -142,24 +128,30 @@ def validate_steps(
     env's step budget; an episode short of 95 % counts its local steps), and the rows."""
     cfg = agent.config.to_dict()
     state = {k: v.detach().clone() for k, v in agent.state_dict().items()}
-    rows = _map(_score_one, [(cfg, state, s, sensor) for s in val_scenes], workers)
+    rows = map_in_order(_score_one, [(cfg, state, s, sensor) for s in val_scenes], workers)
     values = [r["steps_to_95"] if r["steps_to_95"] is not None else r["steps"] for r in rows]
     return float(np.mean(values)), rows
 
 
 def save_labels(path: Path, labels: dict[str, torch.Tensor]) -> None:
     """Write a round's labels (a dict of tensors) atomically."""
-    from .checkpoint import _save_torch
+    from .checkpoint import save_torch
 
     path.parent.mkdir(parents=True, exist_ok=True)
-    _save_torch(path, labels)
+    save_torch(path, labels)
+
+
+#: Largest label file read back, bytes (a round's labels grow with ``dagger_episodes``; they are
+#: the run's own files, so the bound is only against a damaged or foreign file).
+MAX_LABELS_BYTES = 4 << 30
 
 
 def load_labels(path: Path) -> dict[str, torch.Tensor]:
-    """A round's labels, loaded without running code (``weights_only``); checked."""
-    from .checkpoint import _torch_load
+    """A round's labels, loaded without running code (``weights_only``), at most
+    :data:`MAX_LABELS_BYTES`; checked."""
+    from .checkpoint import torch_load
 
-    labels, _ = _torch_load(path)
+    labels, _ = torch_load(path, MAX_LABELS_BYTES, "cso_tutorial.cso.dagger.MAX_LABELS_BYTES")
     need = (*GRAPH_KEYS, "actions")
     if not isinstance(labels, dict) or any(k not in labels for k in need):
         raise ValueError(f"{path}: not a DAgger label file (needs the keys {', '.join(need)})")

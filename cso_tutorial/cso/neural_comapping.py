@@ -60,15 +60,14 @@ from .comparators import (
     ComparatorTrainConfig,
     check_bool,
     check_seed,
-    episode_setup,
     load_comparator,
     train_from_call,
 )
 from .critic import CriticConfig
 from .graph import GRAPH_KEYS, GraphBatch, graph_from_obs
 from .masks import MaskedCategorical
-from .ppo import PPOConfig, RolloutBuffer
-from .train import run_training_episode
+from .ppo import PPOConfig
+from .train import CsoEpisodeAdapter
 
 #: Registry name, checkpoint kind, and where the default checkpoint lives (under ``data/``).
 NAME, KIND = "neural-comapping", "neural-comapping-ppo"
@@ -264,25 +263,9 @@ def make_neural_comapping_policy(
 # Training
 
 
-def _ncm_episode(config: ComparatorTrainConfig, agent, env, episode: int):
-    """Training episode ``episode``: CSO's episode loop (:func:`~.train.run_training_episode`)
-    with this agent's distribution."""
-    scene, plan, reset_seed, gen = episode_setup(config, episode)
-    buffer = RolloutBuffer()
-    row = run_training_episode(
-        env,
-        agent,
-        plan,
-        reset_seed,
-        buffer,
-        gen,
-        config.ppo.gamma,
-        config.reward_scale,
-        config.gamma_per_local_step,
-        privileged=config.critic_input == "privileged",
-    )
-    row.update(episode=episode, scene=scene.name, category=scene.category)
-    return buffer, row
+def _adapter(config: ComparatorTrainConfig, agent) -> CsoEpisodeAdapter:
+    """CSO's episode view (the graph observation, a frontier row as the action)."""
+    return CsoEpisodeAdapter(privileged=config.critic_input == "privileged")
 
 
 CARD = Card(
@@ -366,7 +349,7 @@ def train_neural_comapping(
         kind=KIND,
         agent_cls=NeuralCoMappingAgent,
         agent_config=agent,
-        episode_fn=_ncm_episode,
+        adapter_fn=_adapter,
         card=CARD,
         out=out,
         ppo=default_ppo() if ppo is None else ppo,

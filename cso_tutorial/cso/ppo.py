@@ -326,7 +326,7 @@ def ppo_update(
     with_ref = reference is not None and config.kl_ref_coef > 0
     # The frozen reference's logits do not change during the update: computed once, in
     # minibatch-sized chunks of similar graphs, instead of once per minibatch and epoch.
-    ref_logits = _reference_logits(reference, b_obs, minibatch_size, sizes) if with_ref else None
+    ref_logits = reference_logits(reference, b_obs, minibatch_size, sizes) if with_ref else None
     done_minibatches: list[torch.Tensor] = []  # in the order they were used (for the critic)
     lrs = [group["lr"] for group in optimizer.param_groups]
     for epoch in range(1, config.update_epochs + 1):  # noqa: B007 (reported below)
@@ -463,7 +463,7 @@ class CriticUpdate:
         return {"value_loss": v_loss.item()}
 
 
-def _reference_logits(
+def reference_logits(
     reference: nn.Module, b_obs: Obs, chunk: int, sizes: torch.Tensor | None
 ) -> torch.Tensor:
     """The reference's normalised logits of every sample ``(B, A)``, without gradients, in

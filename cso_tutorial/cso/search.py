@@ -25,22 +25,19 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from ..exploration.env import make_config
+from ..exploration.factory import shared_env
 from ..exploration.scenes import Scene
+from ..parallel import map_in_order
 from .agents import CsoAgent, CsoAgentConfig
-from .dagger import _map
 from .imitation import GRAPH_KEYS
 
-_ENVS: dict = {}
 
-
-def _model_env(sensor: str):
-    from ..exploration.decision_model import ModelRolloutEnv
-    from ..exploration.env import ExplorationEnv, make_config
-
-    if sensor not in _ENVS:
-        cfg = make_config(sensor=sensor, random_start=True, map_channels=False)
-        _ENVS[sensor] = ModelRolloutEnv(ExplorationEnv(plan=None, category="middle", config=cfg))
-    return _ENVS[sensor]
+def model_env(sensor: str):
+    """This worker's decision-level model env for scoring candidates
+    (:func:`~cso_tutorial.exploration.factory.shared_env`)."""
+    cfg = make_config(sensor=sensor, random_start=True, map_channels=False)
+    return shared_env(cfg, model=True, category="middle")
 
 
 def model_steps_to(
@@ -74,7 +71,7 @@ def _run_candidate(job: tuple) -> tuple[int, int]:
     with torch.no_grad():
         agent.actor.prior_weights.copy_(torch.as_tensor(weights, dtype=torch.float32))
     steps, _, decisions = model_steps_to(
-        agent.eval(), _model_env(sensor), scene.floorplan(), reset_seed
+        agent.eval(), model_env(sensor), scene.floorplan(), reset_seed
     )
     return steps, decisions
 
@@ -95,7 +92,7 @@ def score_weights(
         for w in candidates
         for scene, seed in episodes
     ]
-    results = _map(_run_candidate, jobs, workers)
+    results = map_in_order(_run_candidate, jobs, workers)
     steps = np.asarray([r[0] for r in results], float)
     return steps.reshape(len(candidates), len(episodes)).mean(axis=1), sum(r[1] for r in results)
 

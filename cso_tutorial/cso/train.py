@@ -63,6 +63,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from ..exploration.env import ExplorationConfig, make_config
+from ..exploration.factory import make_env, shared_env
 from ..exploration.scenes import Scene, scenes
 from ..files import atomic_open, check_output_dir
 from ..world import SIZE_CATEGORIES
@@ -77,6 +79,7 @@ from .ppo import (
     ppo_update,
     set_progress,
 )
+from .rollout import episode_generator, reset_seed, run_episode, tensor_obs, value_episode
 
 #: Size categories of the curriculum's first phase.
 EARLY_CATEGORIES = ("small", "middle")
@@ -306,27 +309,53 @@ def validation_scenes(n: int) -> list[Scene]:
     return picked
 
 
-def _make_env(
+def env_config(
     max_local_steps: int,
     random_start: bool,
     map_channels: bool = True,
     sensor: str = "lidar",
     reward: str = "area",
-):
-    from ..exploration.env import ExplorationEnv, make_config
-
-    cfg = make_config(
+) -> ExplorationConfig:
+    """The :class:`~cso_tutorial.exploration.env.ExplorationConfig` of CSO's training and
+    validation envs (for :func:`~cso_tutorial.exploration.factory.make_env`)."""
+    return make_config(
         max_steps=max_local_steps,
         random_start=random_start,
         map_channels=map_channels,
         sensor=sensor,
         reward=reward,
     )
-    return ExplorationEnv(plan=None, category="small", config=cfg)
 
 
-def _tensor_obs(obs: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
-    return {k: torch.as_tensor(np.asarray(v))[None] for k, v in obs.items()}
+class CsoEpisodeAdapter:
+    """CSO's view of a training episode (:mod:`.rollout`): the env's graph observation and
+    map, the action a frontier row. With ``privileged=False`` the stored maps have their
+    ground-truth ``explorable`` channel zeroed (``TrainConfig.critic_input = "observed"``; only
+    the critic reads the map). NeuralCoMapping's episodes are the same."""
+
+    value_keys = ("map",)
+
+    def __init__(self, privileged: bool = True) -> None:
+        self.privileged = privileged
+
+    def reset(self, obs: dict, info: dict) -> None:
+        pass
+
+    def observe(self, obs: dict, info: dict) -> dict[str, torch.Tensor]:
+        tobs = self.final_obs(obs, info)
+        # The map's cells are 0 or 1: stored as bytes, a quarter of the memory and of what a
+        # worker sends back (the critic reads it as float).
+        tobs["map"] = tobs["map"].to(torch.uint8)
+        return tobs
+
+    def env_action(self, action: torch.Tensor, info: dict) -> int:
+        return int(action[0])
+
+    def final_obs(self, obs: dict, info: dict) -> dict[str, torch.Tensor]:
+        tobs = tensor_obs(obs)
+        if not self.privileged:
+            tobs["map"][:, EXPLORABLE_CHANNEL] = 0.0
+        return tobs
 
 
 def run_training_episode(
@@ -342,98 +371,23 @@ def run_training_episode(
     privileged: bool = True,
     value: bool = True,
 ) -> dict:
-    """Explore one scene with the sampling policy, appending transitions to ``buffer``.
-
-    With ``privileged=False`` the stored maps have their ground-truth ``explorable`` channel
-    zeroed (``TrainConfig.critic_input = "observed"``; only the critic reads the map).
-
-    With ``gamma_per_local_step`` each transition stores its own discount
-    ``gamma_per_local_step ** k`` (``k`` local steps, at least 1); else ``gamma`` applies.
-
-    Only the actor runs while the episode is driven; the critic values the episode's states in
-    one batch at the end (the weights do not change within an episode, so the values are the
-    same, and one batched CNN pass costs about a quarter of the per-step passes). With
-    ``value=False`` the critic does not run at all: the values are left at 0 and a truncated
-    episode's bootstrap is left to :func:`value_episode` (``train-cso`` values the episodes
-    after its critic's update, which runs while the episodes are collected).
-
-    Returns:
-        The episode row: ``return`` (unscaled env reward), ``steps`` (global), ``local_steps``,
-        ``coverage``; with ``value=False`` also ``bootstrap``: None, or for a truncated episode
-        its last reward, discount and final map.
-    """
-    obs, info = env.reset(seed=reset_seed, options={"plan": plan})
-    total, steps, first, bootstrap = 0.0, 0, len(buffer), None
-    while np.asarray(obs["action_mask"]).any():
-        tobs = _tensor_obs(obs)
-        if not privileged:
-            tobs["map"][:, EXPLORABLE_CHANNEL] = 0.0
-        # The map's cells are 0 or 1: stored as bytes, a quarter of the memory and of what a
-        # worker sends back (the critic reads it as float).
-        tobs["map"] = tobs["map"].to(torch.uint8)
-        with torch.no_grad():
-            dist = agent.distribution(tobs)
-            action = dist.sample(gen)
-            logprob = dist.log_prob(action)
-        obs, reward, terminated, truncated, info = env.step(int(action[0]))
-        total += reward
-        steps += 1
-        r = reward * reward_scale
-        if gamma_per_local_step is None:
-            discount = gamma
-        else:
-            discount = gamma_per_local_step ** max(len(info["local_curve"]["step"]), 1)
-        ended = terminated or truncated or not np.asarray(obs["action_mask"]).any()
-        if truncated and not terminated:  # out of budget, not finished: bootstrap
-            last = _tensor_obs(obs)
-            if not privileged:
-                last["map"][:, EXPLORABLE_CHANNEL] = 0.0
-            if value:
-                with torch.no_grad():
-                    r += discount * float(agent.get_value(last)[0])
-            else:
-                bootstrap = (r, discount, last["map"].to(torch.uint8))
-        buffer.add(
-            tobs,
-            action,
-            logprob,
-            torch.tensor([r]),
-            torch.tensor([float(ended)]),
-            torch.zeros(1),  # valued below, in one batch
-            None if gamma_per_local_step is None else torch.tensor([discount]),
-        )
-        if ended:
-            break
-    row = {
-        "return": total,
-        "steps": steps,
-        "local_steps": info["steps"],
-        "coverage": info["coverage"],
-    }
-    if value:
-        value_episode(agent, buffer, first, None)
-    else:
-        row["bootstrap"] = bootstrap
-    return row
-
-
-def value_episode(
-    agent: CsoAgent, buffer: RolloutBuffer, first: int, bootstrap: tuple | None
-) -> None:
-    """Fill in the critic's values of the episode stored from ``buffer`` index ``first`` on (one
-    batched pass) and, for a truncated episode, add ``discount * V(final state)`` to its last
-    reward (``bootstrap``: ``(reward, discount, map)`` from :func:`run_training_episode`, or
-    None)."""
-    if len(buffer) <= first:
-        return
-    with torch.no_grad():
-        maps = torch.cat([o["map"] for o in buffer.obs[first:]])
-        values = agent.get_value({"map": maps})
-        buffer.values[first:] = list(values[:, None])
-        if bootstrap is not None:  # the reward as run_training_episode would have stored it
-            r, discount, last = bootstrap
-            r += discount * float(agent.get_value({"map": last})[0])
-            buffer.rewards[-1] = torch.tensor([r], dtype=torch.float32)
+    """Explore one scene with the sampling policy, appending transitions to ``buffer``: the
+    semi-MDP episode of :func:`.rollout.run_episode` with :class:`CsoEpisodeAdapter` (its
+    arguments and the row it returns are documented there)."""
+    adapter = CsoEpisodeAdapter(privileged)
+    return run_episode(
+        env,
+        agent,
+        adapter,
+        plan,
+        reset_seed,
+        buffer,
+        gen,
+        gamma,
+        reward_scale,
+        gamma_per_local_step,
+        value=value,
+    )
 
 
 def evaluate_policy(
@@ -442,7 +396,9 @@ def evaluate_policy(
     """Mean coverage over the local-step budget (the area under the coverage curve divided by the
     budget; after the episode ends its final coverage counts) of the deterministic policy on each
     scene, from the plan's start. It rewards both completeness and speed."""
-    env = _make_env(max_local_steps, random_start=False, map_channels=False, sensor=sensor)
+    env = make_env(
+        env_config(max_local_steps, random_start=False, map_channels=False, sensor=sensor)
+    )
     out = []
     for scene in scene_list:
         obs, info = env.reset(seed=0, options={"plan": scene.floorplan()})
@@ -493,7 +449,7 @@ def _append_csv(path: Path, columns: list[str], row: dict) -> None:
     """Append ``row`` to the log ``path`` (its header first if the file is new).
 
     Appending is the one write of a run that is not atomic (rewriting a growing log on every row
-    would be): an interruption may leave a last line cut short, which :func:`_truncate_csv` drops
+    would be): an interruption may leave a last line cut short, which :func:`truncate_csv` drops
     when the run resumes, before anything is appended again.
     """
     new = not path.exists()
@@ -504,7 +460,7 @@ def _append_csv(path: Path, columns: list[str], row: dict) -> None:
         w.writerow(row)
 
 
-def _truncate_csv(path: Path, columns: list[str], key: str, last: int) -> None:
+def truncate_csv(path: Path, columns: list[str], key: str, last: int) -> None:
     """Keep the rows of the log ``path`` with ``key <= last``, rewritten atomically.
 
     Drops the rows written after the checkpoint we resume from and a last line that an
@@ -553,8 +509,10 @@ def _warm_start(agent: CsoAgent, config: TrainConfig, gen: torch.Generator, prog
 
     t0 = time.perf_counter()
     teacher = make_policy(config.bc_policy, seed=config.seed)
-    env = _make_env(
-        config.max_local_steps, config.random_start, map_channels=False, sensor=config.sensor
+    env = make_env(
+        env_config(
+            config.max_local_steps, config.random_start, map_channels=False, sensor=config.sensor
+        )
     )
     episodes = [
         (bc_scene(config, k).floorplan(), config.seed * 1_000_003 + 1_000_000 + k)
@@ -623,6 +581,15 @@ class _Run:
         }
 
 
+#: The keys of ``latest/train_state.pt`` a resumed run needs (:func:`_save_latest` writes them).
+RESUME_KEYS = ("optimizer", "generator", "update", "best_val", "seconds")
+
+
+def _load_resume_state(latest: Path) -> tuple[CsoAgent, dict]:
+    """:func:`load_train_state` of ``latest``, refusing a state without a :data:`RESUME_KEYS`."""
+    return load_train_state(latest, required=RESUME_KEYS)
+
+
 def has_checkpoint(out: str | Path) -> bool:
     """Whether the run folder ``out`` holds a checkpoint to resume (``latest/train_state.pt``)."""
     return (Path(out) / LATEST / TRAIN_STATE_FILE).is_file()
@@ -632,7 +599,7 @@ def stored_config(out: str | Path) -> TrainConfig | None:
     """The settings of the run in ``out`` (those of its ``latest/`` checkpoint; None if none)."""
     if not has_checkpoint(out):
         return None
-    _, state = load_train_state(Path(out) / LATEST)
+    _, state = _load_resume_state(Path(out) / LATEST)
     return _stored_train_config(Path(out) / LATEST, state)
 
 
@@ -736,13 +703,14 @@ def _maybe_resume(config: TrainConfig, out: Path, resume: bool, command: str) ->
     if not resume:
         return None
     latest = out / LATEST
-    agent, state = load_train_state(latest)
+    agent, state = _load_resume_state(latest)
+    path = latest / TRAIN_STATE_FILE
     config = resume_config(_stored_train_config(latest, state), config)
     agent.train()
     optimizer = make_optimizer(agent, config.ppo)
-    optimizer.load_state_dict(state["optimizer"])
+    _restore(path, "optimizer", lambda: optimizer.load_state_dict(state["optimizer"]))
     gen = torch.Generator().manual_seed(config.seed)
-    gen.set_state(state["generator"])
+    _restore(path, "generator", lambda: gen.set_state(state["generator"]))
     run = _Run(
         config,
         agent,
@@ -750,15 +718,41 @@ def _maybe_resume(config: TrainConfig, out: Path, resume: bool, command: str) ->
         gen,
         out,
         command,
-        update=int(state["update"]),
-        best_val=float(state["best_val"]),
+        update=_count(state, "update", path),
+        best_val=_real(state, "best_val", path),
         initial_val=state.get("val_auc_initial"),
         bc_stats=state.get("bc", {}),
-        seconds=float(state["seconds"]),
+        seconds=_real(state, "seconds", path),
     )
-    _truncate_csv(out / TRAIN_LOG, UPDATE_COLUMNS, "update", run.update)
-    _truncate_csv(out / EPISODES_LOG, EPISODE_COLUMNS, "update", run.update)
+    truncate_csv(out / TRAIN_LOG, UPDATE_COLUMNS, "update", run.update)
+    truncate_csv(out / EPISODES_LOG, EPISODE_COLUMNS, "update", run.update)
     return run
+
+
+def _restore(path: Path, key: str, load) -> None:
+    """Run ``load()`` (which restores ``state[key]``); ValueError naming the file and the key
+    when the saved value does not fit (another architecture, a damaged file)."""
+    try:
+        load()
+    except (ValueError, KeyError, TypeError, RuntimeError) as err:
+        detail = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise ValueError(f"{path}: key {key!r} does not restore this run: {detail}") from None
+
+
+def _count(state: dict, key: str, path: Path) -> int:
+    """``state[key]`` as an int >= 0 (a counter), or ValueError naming the file and the key."""
+    value = state[key]
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise ValueError(f"{path}: key {key!r} must be an int >= 0, got {value!r}")
+    return value
+
+
+def _real(state: dict, key: str, path: Path) -> float:
+    """``state[key]`` as a float (not NaN), or ValueError naming the file and the key."""
+    value = state[key]
+    if isinstance(value, bool) or not isinstance(value, int | float) or value != value:
+        raise ValueError(f"{path}: key {key!r} must be a number, got {value!r}")
+    return float(value)
 
 
 def _new_run(config: TrainConfig, out: Path, command: str, progress: bool) -> _Run:
@@ -1043,26 +1037,12 @@ def _validate_initial(run: _Run, val_list: list[Scene]) -> None:
     save_checkpoint(run.out, run.agent, {**run.extra(), "update": 0, "val_auc": run.best_val})
 
 
-def _episode_generator(config: TrainConfig, episode: int) -> torch.Generator:
-    """The action-sampling generator of training episode ``episode`` (seeded by the run's seed
-    and the index alone, so the episodes do not depend on how many workers run them)."""
-    return torch.Generator().manual_seed(config.seed * 1_000_003 + 3_000_000 + episode)
-
-
-# One rollout env per worker process, built on first use.
-_ROLLOUT_ENVS: dict = {}
-
-
 def _rollout_env(config: TrainConfig):
-    key = (config.max_local_steps, config.random_start, config.sensor, config.reward)
-    if key not in _ROLLOUT_ENVS:
-        env = _make_env(*key[:2], sensor=config.sensor, reward=config.reward)
-        if config.rollouts == "model":
-            from ..exploration.decision_model import ModelRolloutEnv
-
-            env = ModelRolloutEnv(env)
-        _ROLLOUT_ENVS[key] = env
-    return _ROLLOUT_ENVS[key]
+    """This worker's training env (:func:`~cso_tutorial.exploration.factory.shared_env`)."""
+    cfg = env_config(
+        config.max_local_steps, config.random_start, sensor=config.sensor, reward=config.reward
+    )
+    return shared_env(cfg, model=config.rollouts == "model")
 
 
 def _training_episode(config: TrainConfig, agent: CsoAgent, env, episode: int):
@@ -1079,9 +1059,9 @@ def _training_episode(config: TrainConfig, agent: CsoAgent, env, episode: int):
         env,
         agent,
         plan,
-        config.seed * 1_000_003 + episode,
+        reset_seed(config.seed, episode),
         buffer,
-        _episode_generator(config, episode),
+        episode_generator(config.seed, episode),
         config.ppo.gamma,
         config.reward_scale,
         config.gamma_per_local_step,
@@ -1282,13 +1262,10 @@ def train(
         config, out, command or "", progress
     )
     config = run.config
-    env = _make_env(
+    cfg = env_config(
         config.max_local_steps, config.random_start, sensor=config.sensor, reward=config.reward
     )
-    if config.rollouts == "model":
-        from ..exploration.decision_model import ModelRolloutEnv
-
-        env = ModelRolloutEnv(env)
+    env = make_env(cfg, model=config.rollouts == "model")
     val_list = validation_scenes(config.val_scenes) if config.val_every else []
     if config.ppo.kl_ref_coef > 0:  # the penalty's reference: the weights PPO starts from
         from .checkpoint import load_agent

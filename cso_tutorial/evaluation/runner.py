@@ -68,7 +68,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .. import __version__
+from cso_tutorial import __version__
+
 from ..exploration import make_config, make_policy, run_episode
 from ..exploration.env import REGIMES, ExplorationEnv, start_pose
 from ..exploration.policies import check_policy_name

@@ -68,7 +68,7 @@ class GlobalPolicy:
         return action, ms
 
 
-def _finite_nonnegative(name: str, value) -> float:
+def finite_nonnegative(name: str, value) -> float:
     """``value`` as a float if it is a finite real number >= 0, else a ValueError naming
     ``name`` (a bool, a str, ``nan`` and ``inf`` are rejected)."""
     real = isinstance(value, int | float | np.integer | np.floating) and not isinstance(
@@ -79,14 +79,15 @@ def _finite_nonnegative(name: str, value) -> float:
     return float(value)
 
 
-def _valid(obs: dict) -> np.ndarray:
+def valid_actions(obs: dict) -> np.ndarray:
+    """The boolean action mask of ``obs``; a ValueError when no frontier is valid."""
     mask = np.asarray(obs["action_mask"]).astype(bool)
     if not mask.any():
         raise ValueError("no valid frontier in obs['action_mask']: the episode is over")
     return mask
 
 
-def _best_with_ties(
+def best_with_ties(
     primary: np.ndarray, secondary: np.ndarray, valid: np.ndarray, tol_primary: float
 ) -> int:
     """Row minimising ``primary`` among ``valid``; rows within ``tol_primary`` of the best are
@@ -112,7 +113,7 @@ class RandomPolicy(GlobalPolicy):
         self.rng = np.random.default_rng(self.seed)
 
     def select(self, obs: dict, info: dict) -> int:
-        return int(self.rng.choice(np.flatnonzero(_valid(obs))))
+        return int(self.rng.choice(np.flatnonzero(valid_actions(obs))))
 
 
 class _GreedyPolicy(GlobalPolicy):
@@ -122,7 +123,7 @@ class _GreedyPolicy(GlobalPolicy):
 
     def __init__(self, tol: float, seed: int | None = None) -> None:
         super().__init__()
-        self.tol = _finite_nonnegative(self.tol_name, tol)
+        self.tol = finite_nonnegative(self.tol_name, tol)
 
     def keys(self, d: np.ndarray, i: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(primary, secondary) keys, both minimised."""
@@ -132,7 +133,7 @@ class _GreedyPolicy(GlobalPolicy):
         d = np.asarray(info["frontier_distance_m"], float)
         i = np.asarray(info["frontier_info"], float)
         primary, secondary = self.keys(d, i)
-        return _best_with_ties(primary, secondary, _valid(obs), self.tol)
+        return best_with_ties(primary, secondary, valid_actions(obs), self.tol)
 
 
 class GreedyDistPolicy(_GreedyPolicy):
@@ -173,11 +174,11 @@ class NearestFrontierCostPolicy(GlobalPolicy):
         self, potential_scale: float = 3.0, gain_scale: float = 1.0, seed: int | None = None
     ) -> None:
         super().__init__()
-        self.potential_scale = _finite_nonnegative("potential_scale", potential_scale)
-        self.gain_scale = _finite_nonnegative("gain_scale", gain_scale)
+        self.potential_scale = finite_nonnegative("potential_scale", potential_scale)
+        self.gain_scale = finite_nonnegative("gain_scale", gain_scale)
 
     def select(self, obs: dict, info: dict) -> int:
-        _valid(obs)
+        valid_actions(obs)
         d = np.asarray(info["frontier_distance_m"], float)
         size = np.asarray(info["frontier_size_m"], float)
         reachable = np.isfinite(d)

@@ -57,7 +57,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..mapping.disc import disc_mask
-from .policies import GlobalPolicy, _best_with_ties, _finite_nonnegative, _valid
+from .policies import GlobalPolicy, best_with_ties, finite_nonnegative, valid_actions
 
 #: Registry name of the RRT information-gain planner.
 RRT_INFO_NAME = "rrt-info"
@@ -157,13 +157,13 @@ class RRTInfoPolicy(GlobalPolicy):
             )
         self.n_samples = int(n_samples)
         self.step_m = _finite_positive(f"{cls}.step_m", step_m)
-        self.length_cost = _finite_nonnegative(f"{cls}.length_cost", length_cost)
+        self.length_cost = finite_nonnegative(f"{cls}.length_cost", length_cost)
         self.sensor_range_m = (
             None
             if sensor_range_m is None
             else _finite_positive(f"{cls}.sensor_range_m", sensor_range_m, "or None")
         )
-        self.tie_tol_m = _finite_nonnegative(f"{cls}.tie_tol_m", tie_tol_m)
+        self.tie_tol_m = finite_nonnegative(f"{cls}.tie_tol_m", tie_tol_m)
         if seed is not None and (
             isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0
         ):
@@ -181,7 +181,7 @@ class RRTInfoPolicy(GlobalPolicy):
 
     # ------------------------------------------------------------------------- decision
     def select(self, obs: dict, info: dict) -> int:
-        valid = _valid(obs)
+        valid = valid_actions(obs)
         km = _known_map(info)
         d_geo = np.asarray(info["frontier_distance_m"], float)
         tree = self.plan(km)
@@ -194,7 +194,7 @@ class RRTInfoPolicy(GlobalPolicy):
         self.last_target_xy = (float(end[0]), float(end[1]))
         fxy = np.asarray(info["frontier_xy"], float)
         euclid = np.hypot(fxy[:, 0] - end[0], fxy[:, 1] - end[1])
-        return _best_with_ties(euclid, d_geo, valid, self.tie_tol_m)
+        return best_with_ties(euclid, d_geo, valid, self.tie_tol_m)
 
     def plan(self, known_map: dict) -> RRTTree | None:
         """Grow the RRT on ``known_map`` (``info["known_map"]``) and score its paths; None when
@@ -212,7 +212,7 @@ class RRTInfoPolicy(GlobalPolicy):
             radius_m = float(known_map["r_info_m"])
         unknown = np.asarray(known_map["unknown"], dtype=bool)
         ij = _cells(xy, origin, res)
-        gain = _path_gains(ij, parent, unknown, radius_m / res) * res**2
+        gain = path_gains(ij, parent, unknown, radius_m / res) * res**2
         score = gain - self.length_cost * length
         best = int(np.lexsort((np.arange(len(score)), length, -score))[0])
         return RRTTree(xy, parent, length, gain, score, best)
@@ -311,7 +311,7 @@ def _segment_free(
     return bool(trav[i, j].all())
 
 
-def _path_gains(
+def path_gains(
     ij: np.ndarray, parent: np.ndarray, unknown: np.ndarray, radius_cells: float
 ) -> np.ndarray:
     """``(N,)`` number of unknown cells within ``radius_cells`` of any node on each node's tree

@@ -33,6 +33,17 @@ What is rebuilt, and how:
   rollout and of the training log, which SB3 resets before training when it is missing (it
   discards ``_last_obs`` anyway when an env is passed).
 
+**Limits.** A zip is read within fixed limits (:mod:`cso_tutorial.limits`), checked against the
+sizes its headers declare before anything is inflated: the file at most :data:`MAX_ZIP_BYTES`
+(256 MiB), at most :data:`MAX_MEMBERS` (64) members, the ``data`` JSON at most
+:data:`MAX_DATA_BYTES` (16 MiB uncompressed) and nested at most :data:`MAX_DATA_DEPTH` (32)
+levels, any other member at most :data:`MAX_MEMBER_BYTES` (256 MiB), all members together at
+most :data:`MAX_UNPACKED_BYTES` (512 MiB). The shipped zips are about 2 MB, their ``data`` 31 kB.
+Every ``*.pth`` member is loaded once with ``torch.load(..., weights_only=True)`` before SB3
+opens the zip, so one that holds anything but tensors and plain containers (a pickled object)
+is refused with a ``ValueError`` naming the zip and the member; SB3 then reads the very bytes
+that were checked.
+
 SAC's replay buffer is not part of the zip. :func:`save_replay_buffer` writes it as a plain
 ``.npz`` of arrays (SB3's ``save_replay_buffer`` pickles it) and :func:`load_replay_buffer` reads
 it back with ``allow_pickle=False``, so a resumed SAC run keeps its experience.
@@ -40,7 +51,7 @@ it back with ``allow_pickle=False``, so a resumed SAC run keeps its experience.
 
 from __future__ import annotations
 
-import json
+import io
 import math
 import re
 import zipfile
@@ -51,8 +62,19 @@ from typing import Any
 
 import numpy as np
 
+from ..limits import MiB, check_zip, load_torch, parse_json, read_bytes, read_member
+
 #: The key SB3 marks a cloudpickled entry of ``data`` with.
 SERIALIZED = ":serialized:"
+#: Limits on a model zip (see the module docstring): the file, its number of members, the
+#: ``data`` JSON (uncompressed bytes and nesting depth), any other member, all members together.
+MAX_ZIP_BYTES = 256 * MiB
+MAX_MEMBERS = 64
+MAX_DATA_BYTES = 16 * MiB
+MAX_DATA_DEPTH = 32
+MAX_MEMBER_BYTES = 256 * MiB
+MAX_UNPACKED_BYTES = 512 * MiB
+_HINT = "the limits are constants of cso_tutorial.navigation.checkpoints"
 
 
 @dataclass(frozen=True)
@@ -95,27 +117,64 @@ class ScheduleNotLoaded:
         )
 
 
+def _open_zip(path: Path) -> tuple[bytes, zipfile.ZipFile]:
+    """The bytes of a model zip and the zip over them, its members' sizes checked."""
+    if not path.exists():
+        raise FileNotFoundError(f"model file {path} does not exist")
+    raw = read_bytes(path, MAX_ZIP_BYTES, "the model zip", _HINT)
+    try:
+        zf = zipfile.ZipFile(io.BytesIO(raw))
+    except zipfile.BadZipFile as err:
+        raise ValueError(
+            f"{path} is not a stable-baselines3 model zip (a zip with a JSON 'data' file): {err}"
+        ) from None
+    check_zip(
+        zf,
+        str(path),
+        member_limit=MAX_MEMBER_BYTES,
+        total_limit=MAX_UNPACKED_BYTES,
+        max_members=MAX_MEMBERS,
+        limits={"data": MAX_DATA_BYTES},
+        hint=_HINT,
+    )
+    return raw, zf
+
+
+def _data(zf: zipfile.ZipFile, path: Path) -> dict[str, Any]:
+    """The parsed ``data`` member of an open model zip."""
+    try:
+        raw = read_member(zf, "data", MAX_DATA_BYTES, str(path))
+    except KeyError:
+        raise ValueError(
+            f"{path} is not a stable-baselines3 model zip (a zip with a JSON 'data' file): it "
+            "has no member 'data'"
+        ) from None
+    data = parse_json(raw, f"{path}: member 'data'", MAX_DATA_DEPTH)
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: its 'data' file is not a JSON object")
+    return data
+
+
+def _check_weights(zf: zipfile.ZipFile, path: Path) -> None:
+    """Load every ``*.pth`` member as SB3 will, ``weights_only``; ValueError naming the member."""
+    for name in zf.namelist():
+        if Path(name).suffix == ".pth":
+            raw = read_member(zf, name, MAX_MEMBER_BYTES, str(path))
+            load_torch(raw, f"{path}: member {name!r}", MAX_MEMBER_BYTES, _HINT)
+
+
 def read_zip_data(path: str | Path) -> dict[str, Any]:
     """The ``data`` JSON of a model zip, parsed but not deserialised.
 
     Raises:
         FileNotFoundError: ``path`` does not exist.
-        ValueError: ``path`` is not a zip with a JSON object named ``data``.
+        ValueError: ``path`` is not a zip with a JSON object named ``data``, or exceeds a limit
+            (see the module docstring).
     """
     path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"model file {path} does not exist")
-    try:
-        with zipfile.ZipFile(path) as zf:
-            raw = zf.read("data")
-        data = json.loads(raw)
-    except (zipfile.BadZipFile, KeyError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise ValueError(
-            f"{path} is not a stable-baselines3 model zip (a zip with a JSON 'data' file): {err}"
-        ) from None
-    if not isinstance(data, dict):
-        raise ValueError(f"{path}: its 'data' file is not a JSON object")
-    return data
+    _, zf = _open_zip(path)
+    with zf:
+        return _data(zf, path)
 
 
 def pickled_keys(data: dict[str, Any]) -> list[str]:
@@ -364,11 +423,16 @@ def load_model(
 
     Raises:
         FileNotFoundError: ``path`` does not exist.
-        ValueError: ``path`` is not a model zip, or holds a pickled entry that is not rebuilt.
+        ValueError: ``path`` is not a model zip, exceeds a limit, has a ``*.pth`` member that is
+            not plain weights, or holds a pickled entry that is not rebuilt.
     """
     from stable_baselines3.common.utils import FloatSchedule
 
-    data = read_zip_data(path)
+    path = Path(path)
+    raw, zf = _open_zip(path)
+    with zf:
+        data = _data(zf, path)
+        _check_weights(zf, path)
     objects = safe_custom_objects(data, path)
     if learning_rate is not None:
         objects["learning_rate"] = learning_rate
@@ -379,7 +443,8 @@ def load_model(
     lr = objects.get("learning_rate")
     if isinstance(lr, ScheduleNotLoaded):
         objects["learning_rate"] = 0.0
-    model = model_class(data).load(path, env=env, device="cpu", custom_objects=objects)
+    # SB3 reads the bytes checked above, not the file again (which could have changed since).
+    model = model_class(data).load(io.BytesIO(raw), env=env, device="cpu", custom_objects=objects)
     if isinstance(lr, ScheduleNotLoaded):
         model.learning_rate = lr
         model.lr_schedule = FloatSchedule(lr)

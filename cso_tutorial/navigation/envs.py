@@ -365,7 +365,7 @@ class ShortRangeNavBase(gym.Env):
         episode = self._sample_episode()
         self._begin(episode)
         obs = self._observe(episode.pose)
-        info = self._info(Outcome.RUNNING, beam_collision=False, contact=False)
+        info = self.episode_info(Outcome.RUNNING, beam_collision=False, contact=False)
         if self.shaping.enabled:
             info.update(self._start_shaping(episode.pose))
         if self.render_mode == "human":
@@ -447,9 +447,9 @@ class ShortRangeNavBase(gym.Env):
         self._dist = math.hypot(self.goal[0] - pose[0], self.goal[1] - pose[1])
         beam = self._min_range() < COLLISION_RANGE
         contact = bool(result.collided)
-        outcome = self._judge(beam_collision=beam, contact=contact)
-        reward = self._reward(outcome, progress=prev - self._dist)
-        info = self._info(outcome, beam_collision=beam, contact=contact)
+        outcome = self.judge(beam_collision=beam, contact=contact)
+        reward = self.step_reward(outcome, progress=prev - self._dist)
+        info = self.episode_info(outcome, beam_collision=beam, contact=contact)
         if self.shaping.enabled:
             info.update(self._shape(outcome, pose))
             reward += info["shaping_weight"] * info["shaping"]
@@ -458,7 +458,7 @@ class ShortRangeNavBase(gym.Env):
             self.render()
         return obs, reward, outcome.terminated, outcome.truncated, info
 
-    def _judge(self, *, beam_collision: bool, contact: bool) -> Outcome:
+    def judge(self, *, beam_collision: bool, contact: bool) -> Outcome:
         """The outcome of the step just taken: collision, goal, out of range, step limit."""
         if beam_collision or contact:
             return Outcome.COLLISION
@@ -470,7 +470,7 @@ class ShortRangeNavBase(gym.Env):
             return Outcome.TIMEOUT
         return Outcome.RUNNING
 
-    def _reward(self, outcome: Outcome, *, progress: float) -> float:
+    def step_reward(self, outcome: Outcome, *, progress: float) -> float:
         """+1 at the goal, -1 on a collision, plus ``PROGRESS_WEIGHT * progress`` if shaped.
 
         Args:
@@ -487,7 +487,9 @@ class ShortRangeNavBase(gym.Env):
             reward += PROGRESS_WEIGHT * progress
         return float(reward)
 
-    def _info(self, outcome: Outcome, *, beam_collision: bool, contact: bool) -> dict[str, Any]:
+    def episode_info(
+        self, outcome: Outcome, *, beam_collision: bool, contact: bool
+    ) -> dict[str, Any]:
         """The ``info`` dict of a reset or step (keys in the subclasses' Episode End)."""
         success = outcome is Outcome.SUCCESS
         return {

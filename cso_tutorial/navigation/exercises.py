@@ -29,11 +29,11 @@ from .envs import (
 
 
 class _Rules:
-    """The env's own outcome and reward rules (``ShortRangeNavBase._judge`` and ``_reward``),
+    """The env's own outcome and reward rules (``ShortRangeNavBase.judge`` and ``step_reward``),
     applied to a given goal distance instead of a simulated step."""
 
-    _judge = ShortRangeNavBase._judge
-    _reward = ShortRangeNavBase._reward
+    judge = ShortRangeNavBase.judge
+    step_reward = ShortRangeNavBase.step_reward
 
     def __init__(self, reward_mode: str) -> None:
         self.reward_mode = reward_mode
@@ -47,8 +47,8 @@ class _Rules:
     def step(self, distance: float, min_range: float, contact: bool, progress: float = 0.0):
         """``(outcome, reward)`` of a step that ends at ``distance`` from the goal."""
         self._dist = distance
-        outcome = self._judge(beam_collision=min_range < COLLISION_RANGE, contact=contact)
-        return outcome, self._reward(outcome, progress=progress)
+        outcome = self.judge(beam_collision=min_range < COLLISION_RANGE, contact=contact)
+        return outcome, self.step_reward(outcome, progress=progress)
 
 
 # ------------------------------------------------------------------------------ notebook 10
@@ -146,7 +146,7 @@ def _env_shaped_return(distances: np.ndarray, terminal: float) -> float:
     total = 0.0
     for t in range(1, len(distances)):
         outcome = _TERMINAL_OUTCOME[terminal] if t == len(distances) - 1 else Outcome.RUNNING
-        total += rules._reward(outcome, progress=float(distances[t - 1] - distances[t]))
+        total += rules.step_reward(outcome, progress=float(distances[t - 1] - distances[t]))
     return total
 
 

@@ -228,7 +228,7 @@ class RunSpec:
         select_every: Steps between validations of the current policy on ``select_episodes``
             seeded episodes (sampled actions, seeds from ``VALID_SEED0``, disjoint from the test
             seeds; split among the env workers when there are several, with the same results,
-            :func:`_validate`); the best one is kept as ``best_model.zip`` and evaluated beside
+            :func:`validate_model`); the best one is kept as ``best_model.zip`` and evaluated beside
             the final model. 0 turns it off.
         select_episodes: Validation episodes per selection.
         layouts: ``"fixed"`` (the pool of 16 hospital layouts, held-out pool for evaluation) or
@@ -937,7 +937,7 @@ def _learn(model, spec: RunSpec, run_dir: Path, progress: _Progress, progress_ba
     if spec.update_threads > 1:
         callbacks.append(UpdateThreads(spec.update_threads))
     if spec.select_every > 0:
-        validate = partial(_validate, spec=spec)
+        validate = partial(validate_model, spec=spec)
         keep = partial(save_run_policy, spec=spec, venv=env)
         callbacks.append(BestCheckpoint(run_dir, spec.select_every, validate, save=keep))
     remaining = spec.timesteps - progress.timesteps
@@ -980,12 +980,12 @@ def _curriculum(spec: RunSpec, run_dir: Path, progress: _Progress, env) -> tuple
     return [callback], lambda: {"curriculum_level": rule.level}
 
 
-def _validate(model, spec: RunSpec) -> float:
+def validate_model(model, spec: RunSpec) -> float:
     """Success rate of ``model`` on the validation episodes (sampled actions; the validation
     split for procedural layouts).
 
     With env workers (:class:`~cso_tutorial.navigation.vec.GroupedSubprocVecEnv`), which wait
-    while the model validates, the episodes are split among them (:func:`_validation_part`): the
+    while the model validates, the episodes are split among them (:func:`validation_part`): the
     same episodes, each seeded as in one process, and the training process's torch generator
     left where the last episode leaves it, as if it had driven them all itself.
     """
@@ -995,19 +995,19 @@ def _validate(model, spec: RunSpec) -> float:
 
     workers = model.get_env().unwrapped
     if not isinstance(workers, GroupedSubprocVecEnv) or len(workers.remotes) < 2:
-        return _validation_part(model, spec, range(spec.select_episodes))[0]
+        return validation_part(model, spec, range(spec.select_episodes))[0]
     parts = split_evenly(spec.select_episodes, len(workers.remotes))
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "validating.zip"
         save_run_policy(model, path, spec=spec, venv=model.get_env())
         done = workers.run_in_workers(
-            _validation_part, [(str(path), asdict(spec), part) for part in parts]
+            validation_part, [(str(path), asdict(spec), part) for part in parts]
         )
     torch.set_rng_state(done[-1][1])  # after the last episode, as in one process
     return float(np.mean([s for _, _, successes in done for s in successes]))
 
 
-def _validation_part(model, spec, episodes: range) -> tuple[float, Any, list[bool]]:
+def validation_part(model, spec, episodes: range) -> tuple[float, Any, list[bool]]:
     """Validation episodes ``episodes`` (offsets from ``VALID_SEED0``) of ``model`` (or the
     path of its saved policy, with ``spec`` as a dict, in an env worker): their success rate,
     torch's generator state after the last, and each one's success."""

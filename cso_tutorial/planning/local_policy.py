@@ -14,7 +14,7 @@ arc through it (curvature ``2 sin(err) / L``), within the robot's speed limits. 
 * **never into known obstacles**: before a command is returned, the robot footprint (inflated by
   ``safety_margin_m``) is swept along the arc the command would drive for ``dt`` and checked
   against the occupied cells, and the centre must keep the clearance that lets it turn in place
-  (see :class:`_Safety`); a command that fails is replaced by a shorter arc, a turn in place,
+  (see :class:`Safety`); a command that fails is replaced by a shorter arc, a turn in place,
   the best safe command of a small lattice, or a stop;
 * **stuck detection**: after ``stuck_steps`` steps without progress (the distance to the goal not
   falling by ``progress_m`` and no turn closing the heading error) the status is ``"stuck"``,
@@ -170,7 +170,7 @@ def arc_poses(
 
 
 @functools.lru_cache(maxsize=32)
-def _perimeter_points(hl: float, hw: float, step: float) -> np.ndarray:
+def perimeter_points(hl: float, hw: float, step: float) -> np.ndarray:
     """``(M, 2)`` points of a ``2 hl`` x ``2 hw`` rectangle's perimeter, about every ``step``, in
     the robot frame (read-only: one array per footprint, shared by every call)."""
     nl, nw = max(2, math.ceil(2 * hl / step) + 1), max(2, math.ceil(2 * hw / step) + 1)
@@ -197,7 +197,7 @@ def footprint_perimeter_cells(
     """Grid cells ``(i, j)``, each ``(P, M)`` int64 (not bounds-checked), of the footprint's
     perimeter (inflated by ``margin_m``, sampled every half cell) at each of ``poses`` (P, 3)."""
     hl, hw = 0.5 * robot.length + margin_m, 0.5 * robot.width + margin_m
-    local = _perimeter_points(hl, hw, 0.5 * resolution)
+    local = perimeter_points(hl, hw, 0.5 * resolution)
     poses = np.asarray(poses, dtype=float).reshape(-1, 3)
     c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
     px = poses[:, 0:1] + c * local[None, :, 0] - s * local[None, :, 1]
@@ -461,7 +461,7 @@ class LocalPolicy:
         if done is not None:
             return done
         target = self.short_term_target(pose, traversable)
-        safety = _Safety(self, pose, occupied)
+        safety = Safety(self, pose, occupied)
         if target is None:
             v, w = self._fallback(pose, safety, traversable)
             self._no_progress += 1
@@ -541,7 +541,7 @@ class LocalPolicy:
             self._turn_flips += 1
         self._turn_sign = sign
 
-    def _wedged(self, err: float, safety: _Safety, candidates: list[tuple[float, float]]) -> bool:
+    def _wedged(self, err: float, safety: Safety, candidates: list[tuple[float, float]]) -> bool:
         """With ``robust_turns``, after a turn in place or a stop was chosen among
         ``candidates``: True when turning cannot help (rule 4 of :class:`LocalPolicyConfig`).
         Either the turn was blocked both ways (it reversed once and its first candidate is
@@ -556,7 +556,7 @@ class LocalPolicy:
         arcs_blocked = any(v > 0.0 for v, _ in candidates)
         return arcs_blocked and self._no_progress >= max(2, cfg.stuck_steps // 2)
 
-    def _escape(self, pose, safety: _Safety, default: tuple[float, float]) -> tuple[float, float]:
+    def _escape(self, pose, safety: Safety, default: tuple[float, float]) -> tuple[float, float]:
         """The way out for a wedged robot (rule 4 of :class:`LocalPolicyConfig`).
 
         The safe forward command of the fallback lattice whose end pose has the most clearance
@@ -600,7 +600,7 @@ class LocalPolicy:
         ]
         return [(v, w) for v, w in cmds if v > 0.0]
 
-    def _escape_direction(self, pose, safety: _Safety) -> float:
+    def _escape_direction(self, pose, safety: Safety) -> float:
         """+1 (counter-clockwise) or -1: the turn in place that reaches, in fewer steps of
         ``w_max * dt``, a heading from which a forward command is safe (+1 when neither does
         within half a revolution)."""
@@ -639,7 +639,7 @@ class LocalPolicy:
         err = float(wrap_angle(math.atan2(point_xy[1] - y, point_xy[0] - x) - th))
         first = self._committed_error(err) if abs(err) > 1e-9 else err
         other = first - math.copysign(2.0 * math.pi, first)
-        safety = _Safety(self, pose, occupied)
+        safety = Safety(self, pose, occupied)
         r = self.robot
         d = self.distance_at(x, y)
         point = (float(point_xy[0]), float(point_xy[1]))
@@ -678,7 +678,7 @@ class LocalPolicy:
         self,
         candidates: list[tuple[float, float]],
         pose: tuple[float, float, float],
-        safety: _Safety,
+        safety: Safety,
         traversable: np.ndarray,
     ) -> tuple[float, float]:
         """The first safe command of ``candidates``; if none is, :meth:`_fallback`'s."""
@@ -712,7 +712,7 @@ class LocalPolicy:
         stuck = self._no_progress >= self.config.stuck_steps or (v == 0.0 and w == 0.0)
         return Status.STUCK if stuck else Status.MOVING
 
-    def _fallback(self, pose, safety: _Safety, traversable: np.ndarray) -> tuple[float, float]:
+    def _fallback(self, pose, safety: Safety, traversable: np.ndarray) -> tuple[float, float]:
         """Among a small lattice of safe commands, the one whose end pose is nearest the goal
         (a one-step dynamic window); ``(0, 0)`` when none is safe."""
         r = self.robot
@@ -735,7 +735,7 @@ class LocalPolicy:
         return self.robot.radius + self.config.safety_margin_m
 
 
-class _Safety:
+class Safety:
     """Checks commands from one pose against the known obstacles near it.
 
     A command is safe when, along its arc, (1) the footprint inflated by ``safety_margin_m``
@@ -769,7 +769,7 @@ class _Safety:
         now = self.clearance(np.asarray(self.pose)[None])[0]
         self.floor = min(policy.inflation_m, now) - 1e-3
 
-    def turned(self, theta: float) -> _Safety:
+    def turned(self, theta: float) -> Safety:
         """The same checks for the robot turned in place to heading ``theta`` (radians): the
         same obstacles and clearance floor (the centre does not move), the margin dropped if
         the footprint already is within it at that heading."""

@@ -34,7 +34,7 @@ import math
 
 import numpy as np
 
-from .lidar import _TINY, beam_pairs
+from .lidar import TINY, beam_pairs
 from .sim import StepResult, World, wrap_angle
 
 #: Extra reach (metres) of the contact test's box filter beyond the footprint's half diagonal and
@@ -216,8 +216,8 @@ def scan(worlds: list[World]) -> np.ndarray:
     ly = pose[:, 1] + lidar.offset * np.sin(th)
     directions = th[:, None] + angles[None, :]
     cos, sin = np.cos(directions), np.sin(directions)
-    cos = np.where(cos == 0.0, _TINY, cos)
-    sin = np.where(sin == 0.0, _TINY, sin)
+    cos = np.where(cos == 0.0, TINY, cos)
+    sin = np.where(sin == 0.0, TINY, sin)
     inv_x, inv_y = 1.0 / cos, 1.0 / sin
     out = np.full(n * b, np.inf)
     if len(stack.box_env):

@@ -26,10 +26,11 @@ import numpy as np
 
 from .robots import LidarSpec
 
-_TINY = 1e-15
+#: Stands in for an exact zero direction cosine, so that a beam parallel to an axis divides safely.
+TINY = 1e-15
 #: Above this many (beam, box) pairs an evenly spaced scan uses the angular culling of
 #: :meth:`RayCaster._cast_boxes_sparse`; below it one dense array is faster.
-_DENSE_LIMIT = 50_000
+DENSE_LIMIT = 50_000
 
 
 @dataclass(frozen=True)
@@ -159,14 +160,14 @@ class RayCaster:
         A ray that starts inside an obstacle returns 0.
         """
         c, s = np.cos(directions), np.sin(directions)
-        c = np.where(c == 0.0, _TINY, c)
-        s = np.where(s == 0.0, _TINY, s)
+        c = np.where(c == 0.0, TINY, c)
+        s = np.where(s == 0.0, TINY, s)
         inv_x, inv_y = (1.0 / c)[:, None], (1.0 / s)[:, None]
         out = np.full(directions.shape, np.inf)
         idx = self._nearby(x, y, max_range)
         if idx.size:
             step = _uniform_step(directions)
-            if step is not None and directions.size * idx.size > _DENSE_LIMIT:
+            if step is not None and directions.size * idx.size > DENSE_LIMIT:
                 out = self._cast_boxes_sparse(x, y, directions, step, inv_x[:, 0], inv_y[:, 0], idx)
             else:
                 tx1 = (self._xmin[idx] - x) * inv_x

@@ -22,13 +22,28 @@ many parts of the system ignore the yaw; AMCL and costmap_2d use only ``x, y``),
 cell exact (rotating by a general angle would resample the walls), and ``start`` and ``circles``
 are read in that same frame. :func:`save_map` writes yaw 0.
 
-**Limits.** An image may hold at most :data:`MAX_IMAGE_PIXELS` pixels; its size is read from the
-header before anything is decoded. Assign a larger value to ``mapio.MAX_IMAGE_PIXELS`` to load a
-bigger map (PIL's own decompression-bomb limit, about 179 million pixels, still applies to
-formats other than PGM and PNG).
+**Limits.** Every bound is checked before the map is used, and each is a module constant (assign
+a larger value to load a larger map):
 
-Everything is checked before use: a wrong field raises :class:`ValueError` naming the file, the
-field and the allowed values; the YAML is read with ``yaml.safe_load`` (no code runs).
+* an image holds at most :data:`MAX_IMAGE_PIXELS` (50 million) pixels, read from its header
+  before anything is decoded (PIL's own decompression-bomb limit, about 179 million pixels,
+  still applies to formats other than PGM and PNG), and its file at most 16 bytes a pixel of
+  that limit plus 1 MiB (:func:`max_image_bytes`);
+* the YAML file holds at most :data:`MAX_YAML_BYTES` (1 MiB; a map_server YAML is about 200
+  bytes) and nests at most :data:`MAX_YAML_DEPTH` (16) nodes deep (a map needs 4: the mapping,
+  ``circles``, a circle, a number), refused while it is parsed, before the parser's recursion
+  could run out of stack;
+* ``resolution`` (and the ``resolution`` argument) lies in [:data:`MIN_RESOLUTION`,
+  :data:`MAX_RESOLUTION`] = [0.001, 100] metres per cell (ROS maps use about 0.01 to 0.1);
+* every coordinate, in metres, lies within +-:data:`MAX_COORDINATE` (1000 km): ``origin``'s
+  ``x, y``, the map's far corner (``origin`` plus the image's size times the resolution),
+  ``start``'s ``x, y`` and each circle's ``x, y`` and radius; angles (``origin``'s yaw,
+  ``start``'s theta) are any finite number;
+* ``circles`` holds at most :data:`MAX_CIRCLES` (10,000) entries.
+
+Everything is checked before use: a wrong field raises :class:`ValueError` in one line naming the
+file, the field and the allowed values (a long or deeply nested value is shown shortened); the
+YAML is read with PyYAML's safe loader (no code runs).
 """
 
 from __future__ import annotations
@@ -38,7 +53,9 @@ import math
 import numbers
 import os
 import re
+import reprlib
 import secrets
+import stat
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -48,6 +65,7 @@ import numpy as np
 import yaml
 from PIL import Image, UnidentifiedImageError
 
+from ..limits import MiB, read_bytes, too_large
 from .floorplan import FREE, OCCUPIED, UNKNOWN, FloorPlan
 
 MODES = ("trinary", "scale", "raw")
@@ -58,10 +76,35 @@ IMAGE_SUFFIXES = (".pgm", ".png")
 #: Largest image accepted, in pixels (one grid cell each): 50 million, e.g. 7000 x 7000 pixels,
 #: 350 m square at 5 cm. Checked against the image header before decoding.
 MAX_IMAGE_PIXELS = 50_000_000
+#: Largest map YAML read, bytes (a map_server YAML is about 200 bytes; 1 MiB holds ~40,000 circles).
+MAX_YAML_BYTES = 1 * MiB
+#: Deepest nesting of YAML nodes, the top mapping counting 1 (a circle's number is at depth 4).
+MAX_YAML_DEPTH = 16
+#: Range of ``resolution``, metres per cell: 1 mm to 100 m.
+MIN_RESOLUTION, MAX_RESOLUTION = 0.001, 100.0
+#: Largest absolute coordinate (origin, far corner, start, circles), metres: 1000 km.
+MAX_COORDINATE = 1e6
+#: Most entries of ``circles``.
+MAX_CIRCLES = 10_000
 #: Longest PGM/PPM header read (comments included), bytes.
 _MAX_PNM_HEADER = 1 << 16
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _PNM_WHITESPACE = b" \t\n\v\f\r"
+_IMAGE_HINT = "16 bytes a pixel of cso_tutorial.world.mapio.MAX_IMAGE_PIXELS, plus 1 MiB"
+#: How values are shown in messages: shortened, so that one stays one readable line.
+_SHOWN = reprlib.Repr()
+_SHOWN.maxlevel, _SHOWN.maxstring, _SHOWN.maxother = 2, 60, 60
+_SHOWN.maxlist = _SHOWN.maxtuple = _SHOWN.maxdict = 5
+
+
+def _shown(value) -> str:
+    """``repr(value)``, shortened (long strings and lists, deep nesting) for a message."""
+    return _SHOWN.repr(value)
+
+
+def max_image_bytes() -> int:
+    """Largest image file read, bytes: 16 a pixel of :data:`MAX_IMAGE_PIXELS`, plus 1 MiB."""
+    return 16 * MAX_IMAGE_PIXELS + MiB
 
 
 # ----------------------------------------------------------------------------- field checks
@@ -80,13 +123,15 @@ def _as_float(value, path: Path, label: str, what: str = "a finite number") -> f
     if isinstance(value, bool | np.bool_):
         raise ValueError(f"{path}: {label} must be {what}, got the boolean {value!r}")
     if not isinstance(value, numbers.Real | str):
-        raise ValueError(f"{path}: {label} must be {what}, got {value!r}")
+        raise ValueError(f"{path}: {label} must be {what}, got {_shown(value)}")
     try:
         number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{path}: {label} must be {what}, got {value!r}") from None
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(f"{path}: {label} must be {what}, got {_shown(value)}") from None
     if not math.isfinite(number):
-        raise ValueError(f"{path}: {label} must be {what} (not NaN or infinite), got {value!r}")
+        raise ValueError(
+            f"{path}: {label} must be {what} (not NaN or infinite), got {_shown(value)}"
+        )
     return number
 
 
@@ -97,25 +142,44 @@ def _number(meta: dict, key: str, path: Path, lo: float, hi: float) -> float:
     return value
 
 
+def _coordinate(value: float, path: Path, label: str) -> float:
+    """``value`` (metres), refused beyond +-:data:`MAX_COORDINATE`."""
+    if abs(value) > MAX_COORDINATE:
+        raise ValueError(
+            f"{path}: {label} must be in [-{MAX_COORDINATE:g}, {MAX_COORDINATE:g}] metres, "
+            f"got {value:g}"
+        )
+    return value
+
+
 def _resolution(value, path: Path, label: str) -> float:
-    """A finite resolution > 0 metres per cell (``label`` names the field or the argument)."""
+    """A resolution in [:data:`MIN_RESOLUTION`, :data:`MAX_RESOLUTION`] metres per cell
+    (``label`` names the field or the argument)."""
     res = _as_float(value, path, label, "a finite number > 0 (metres per cell)")
-    if res < 0:
-        raise ValueError(f"{path}: {label} must be in (0, inf) metres per cell, got {res}")
     if res == 0:
         raise ValueError(f"{path}: {label} must be > 0 metres per cell, got {res}")
+    if not MIN_RESOLUTION <= res <= MAX_RESOLUTION:
+        raise ValueError(
+            f"{path}: {label} must be in [{MIN_RESOLUTION:g}, {MAX_RESOLUTION:g}] metres per "
+            f"cell, got {res:g}"
+        )
     return res
 
 
 def _triples(value, path: Path, key: str, what: str) -> np.ndarray:
     """A YAML list of ``[a, b, c]`` number triples as a ``(K, 3)`` float array."""
     if not isinstance(value, list | tuple):
-        raise ValueError(f"{path}: field '{key}' must be a list of {what}, got {value!r}")
+        raise ValueError(f"{path}: field '{key}' must be a list of {what}, got {_shown(value)}")
+    if len(value) > MAX_CIRCLES:
+        raise ValueError(
+            f"{path}: field '{key}' has {len(value)} entries, above the limit of {MAX_CIRCLES} "
+            "(cso_tutorial.world.mapio.MAX_CIRCLES)"
+        )
     rows = []
     for k, item in enumerate(value):
         if not (isinstance(item, list | tuple) and len(item) == 3):
             raise ValueError(
-                f"{path}: field '{key}' entry {k} must be {what}, 3 numbers, got {item!r}"
+                f"{path}: field '{key}' entry {k} must be {what}, 3 numbers, got {_shown(item)}"
             )
         rows.append([_as_float(v, path, f"field '{key}' entry {k}", what) for v in item])
     return np.array(rows, dtype=float).reshape(-1, 3)
@@ -125,13 +189,14 @@ def _origin(meta: dict, path: Path) -> tuple[float, float, float]:
     origin = _field(meta, "origin", path)
     if not (isinstance(origin, list | tuple) and len(origin) in (2, 3)):
         raise ValueError(
-            f"{path}: field 'origin' must be [x, y, yaw] (metres, radians), got {origin!r}"
+            f"{path}: field 'origin' must be [x, y, yaw] (metres, radians), got {_shown(origin)}"
         )
     what = "[x, y, yaw] of finite numbers (metres, radians)"
     values = [_as_float(v, path, "field 'origin'", what) for v in origin]
     if len(values) == 2:
         values.append(0.0)
-    return values[0], values[1], values[2]
+    x, y, yaw = values
+    return _coordinate(x, path, "field 'origin' x"), _coordinate(y, path, "field 'origin' y"), yaw
 
 
 def _start(meta: dict, path: Path) -> tuple[float, float, float] | None:
@@ -140,11 +205,11 @@ def _start(meta: dict, path: Path) -> tuple[float, float, float] | None:
         return None
     if not (isinstance(start, list | tuple) and len(start) == 3):
         raise ValueError(
-            f"{path}: field 'start' must be [x, y, theta] (metres, radians), got {start!r}"
+            f"{path}: field 'start' must be [x, y, theta] (metres, radians), got {_shown(start)}"
         )
     what = "[x, y, theta] of finite numbers (metres, radians)"
     x, y, th = (_as_float(v, path, "field 'start'", what) for v in start)
-    return x, y, th
+    return _coordinate(x, path, "field 'start' x"), _coordinate(y, path, "field 'start' y"), th
 
 
 # ------------------------------------------------------------------------------------ images
@@ -182,7 +247,7 @@ def _pnm_header(path: Path) -> tuple[bytes, int, int, int, int] | None:
         width, height = int(tokens[1]), int(tokens[2])
         maxval = int(tokens[3]) if wanted == 4 else 1
     except ValueError:
-        raise ValueError(f"{path}: broken {magic.decode()} header {tokens!r}") from None
+        raise ValueError(f"{path}: broken {magic.decode()} header {_shown(tokens)}") from None
     if width < 1 or height < 1:
         raise ValueError(f"{path}: image must be at least 1 x 1 pixels, got {width} x {height}")
     if not 0 < maxval < 65536:
@@ -211,7 +276,7 @@ def _check_size(path: Path, width: int, height: int) -> None:
 def _read_deep_pgm(path: Path, magic: bytes, width: int, height: int, maxval: int, offset: int):
     """Grey values of a PGM with maxval > 255 (two bytes a sample), scaled to [0, 255]."""
     n = width * height
-    data = path.read_bytes()[offset:]
+    data = read_bytes(path, max_image_bytes(), "the image", _IMAGE_HINT)[offset:]
     if magic == b"P5":
         if len(data) < 2 * n:
             raise ValueError(
@@ -237,6 +302,35 @@ def _read_deep_pgm(path: Path, magic: bytes, width: int, height: int, maxval: in
     return values.reshape(height, width).astype(float) * (255.0 / maxval)
 
 
+def check_file(path: Path, what: str) -> None:
+    """Refuse ``path`` unless it names an existing regular file (``what`` names it in messages).
+
+    Raises:
+        FileNotFoundError: nothing is there (``"<what> not found: <path>"``).
+        ValueError: a folder or another kind of file, or a name the system refuses (too long,
+            a NUL byte, a loop of links).
+    """
+    try:
+        mode = path.stat().st_mode
+    except (FileNotFoundError, NotADirectoryError):
+        raise FileNotFoundError(f"{what} not found: {path}") from None
+    except (OSError, ValueError) as err:
+        reason = getattr(err, "strerror", None) or str(err)
+        raise ValueError(f"{what} {_shown(str(path))} cannot be opened: {reason}") from None
+    if stat.S_ISDIR(mode):
+        raise ValueError(f"{what} {path} is a directory, not a file")
+    if not stat.S_ISREG(mode):
+        raise ValueError(f"{what} {path} is not a regular file")
+
+
+def _check_image_file(path: Path) -> None:
+    """Refuse a missing image, a folder, or a file larger than :func:`max_image_bytes`."""
+    check_file(path, "map image")
+    size, limit = path.stat().st_size, max_image_bytes()
+    if size > limit:
+        raise ValueError(too_large(str(path), "the image file", size, limit, _IMAGE_HINT))
+
+
 def read_image(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
     """Grey values (H, W) float in [0, 255] and an alpha mask (True = opaque) or None.
 
@@ -245,12 +339,12 @@ def read_image(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
 
     Raises:
         FileNotFoundError: ``path`` does not exist.
-        ValueError: the image is unreadable, larger than :data:`MAX_IMAGE_PIXELS` or in an
+        ValueError: ``path`` is a folder, or the image is unreadable, larger than
+            :data:`MAX_IMAGE_PIXELS` (or its file than :func:`max_image_bytes`) or in an
             unsupported pixel format.
     """
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"map image not found: {path}")
+    _check_image_file(path)
     pnm = _pnm_header(path)
     size = pnm[1:3] if pnm is not None else _png_size(path)
     if size is not None:
@@ -321,13 +415,118 @@ def image_to_grid(
 
 
 # ----------------------------------------------------------------------------------- loading
+class _TooDeep(yaml.YAMLError):
+    """Raised by :class:`_MapLoader` at a node nested deeper than :data:`MAX_YAML_DEPTH`."""
+
+    def __init__(self, mark) -> None:
+        super().__init__(f"line {mark.line + 1}, column {mark.column + 1}")
+
+
+class _MapLoader(yaml.SafeLoader):
+    """PyYAML's safe loader (plain data only, no code runs) that refuses a node nested deeper
+    than :data:`MAX_YAML_DEPTH` as it composes it: the composer recurses once a level, so a
+    deep enough file would otherwise end in a RecursionError."""
+
+    def __init__(self, stream) -> None:
+        super().__init__(stream)
+        self._depth = 0
+
+    def compose_node(self, parent, index):
+        self._depth += 1
+        try:
+            if self._depth > MAX_YAML_DEPTH:
+                raise _TooDeep(self.peek_event().start_mark)
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+
+def _yaml_error(err: yaml.YAMLError) -> str:
+    """A YAML error in one line: the problem and where (PyYAML's own text spans lines)."""
+    problem, mark = getattr(err, "problem", None), getattr(err, "problem_mark", None)
+    if problem and mark is not None:
+        return f"{problem} (line {mark.line + 1}, column {mark.column + 1})"
+    return " ".join(str(err).split())
+
+
+def _read_yaml(path: Path) -> dict:
+    """The mapping of a map YAML, read within :data:`MAX_YAML_BYTES` and :data:`MAX_YAML_DEPTH`.
+
+    Raises:
+        ValueError: naming the file: too large, not UTF-8, not valid YAML, nested too deeply,
+            or not a mapping.
+    """
+    raw = read_bytes(
+        path, MAX_YAML_BYTES, "the map YAML", "cso_tutorial.world.mapio.MAX_YAML_BYTES sets it"
+    )
+    if raw.startswith((b"\xff\xfe", b"\xfe\xff")):
+        raise ValueError(f"{path}: the map YAML must be UTF-8 text; this one is UTF-16")
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        raise ValueError(f"{path}: the map YAML must be UTF-8 text ({err})") from None
+    try:
+        meta = yaml.load(text, Loader=_MapLoader)  # a SafeLoader: plain data, no code runs
+    except _TooDeep as err:
+        raise ValueError(
+            f"{path}: the map YAML nests deeper than {MAX_YAML_DEPTH} levels ({err}); "
+            "map_server fields are numbers, strings and short lists"
+        ) from None
+    except yaml.YAMLError as err:
+        raise ValueError(f"{path}: not valid YAML ({_yaml_error(err)})") from None
+    if not isinstance(meta, dict):
+        kind = type(meta).__name__
+        raise ValueError(f"{path}: expected a mapping of map_server fields, got {kind}")
+    return meta
+
+
+def _read_map_image(path: Path, image: Path) -> tuple[np.ndarray, np.ndarray | None]:
+    """:func:`read_image` of the YAML ``path``'s image; its errors also name the YAML."""
+    try:
+        return read_image(image)
+    except FileNotFoundError as err:
+        raise FileNotFoundError(f"{path}: field 'image': {err}") from None
+    except ValueError as err:
+        raise ValueError(f"{path}: field 'image': {err}") from None
+
+
+def _check_circles(path: Path, circles: np.ndarray) -> None:
+    """Each circle's radius > 0 and its centre and radius within :data:`MAX_COORDINATE`."""
+    bad = np.flatnonzero(circles[:, 2] <= 0)
+    if len(bad):
+        k = int(bad[0])
+        raise ValueError(
+            f"{path}: field 'circles' entry {k} needs a radius > 0 metres, got {circles[k, 2]}"
+        )
+    far = np.flatnonzero(np.abs(circles).max(axis=1, initial=0.0) > MAX_COORDINATE)
+    if len(far):
+        k = int(far[0])
+        raise ValueError(
+            f"{path}: field 'circles' entry {k} must have x, y and radius in "
+            f"[-{MAX_COORDINATE:g}, {MAX_COORDINATE:g}] metres, got {circles[k].tolist()}"
+        )
+
+
+def _check_extent(path: Path, image: Path, shape, res: float, ox: float, oy: float) -> None:
+    """The map's far corner (origin plus the image's size) within :data:`MAX_COORDINATE`."""
+    h, w = shape
+    corner = (ox + w * res, oy + h * res)
+    if max(abs(c) for c in corner) > MAX_COORDINATE:
+        raise ValueError(
+            f"{path}: the map reaches ({corner[0]:g}, {corner[1]:g}) m (image {image.name}, "
+            f"{w} x {h} cells at resolution {res:g} m from origin ({ox:g}, {oy:g})); every "
+            f"coordinate must lie in [-{MAX_COORDINATE:g}, {MAX_COORDINATE:g}] metres"
+        )
+
+
 def load_map(path: str | Path, resolution: float | None = None) -> FloorPlan:
     """Load a ROS map_server YAML (with its image) or a bare PGM/PNG image.
 
     Args:
         path: A ``.yaml``/``.yml`` file, or a ``.pgm``/``.png`` image.
-        resolution: Metres per cell, a finite number > 0; required for a bare image (origin
-            ``(0, 0)``, default start), and for a YAML it overrides the file's value when given.
+        resolution: Metres per cell, in [:data:`MIN_RESOLUTION`, :data:`MAX_RESOLUTION`];
+            required for a bare image (origin ``(0, 0)``, default start), and for a YAML it
+            overrides the file's value when given.
 
     Returns:
         The plan, named after the file's stem. A YAML without ``start`` gets the default start
@@ -336,15 +535,15 @@ def load_map(path: str | Path, resolution: float | None = None) -> FloorPlan:
 
     Raises:
         FileNotFoundError: the YAML or its image does not exist.
-        ValueError: naming the file and the field: a field missing, of the wrong type or out of
-            range (``resolution``, ``origin``, ``negate``, ``occupied_thresh``, ``free_thresh``,
-            ``mode``, ``image``, ``start``, ``circles``), a YAML that is not UTF-8, an image that
-            is unreadable or too large, no free cell, or a ``start`` off the free space or inside
-            a circle.
+        ValueError: in one line, naming the file and the field: a field missing, of the wrong
+            type or out of range (``resolution``, ``origin``, ``negate``, ``occupied_thresh``,
+            ``free_thresh``, ``mode``, ``image``, ``start``, ``circles``), a map beyond a limit
+            of the module docstring, a YAML that is not UTF-8 or not valid YAML, a folder given
+            as a file, an image that is unreadable or too large, no free cell, or a ``start``
+            off the free space or inside a circle.
     """
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"map file not found: {path}")
+    check_file(path, "map file")
     suffix = path.suffix.lower()
     if suffix not in IMAGE_SUFFIXES + (".yaml", ".yml"):
         raise ValueError(f"{path}: unknown map format {suffix!r}; allowed: .yaml, .yml, .pgm, .png")
@@ -356,28 +555,19 @@ def load_map(path: str | Path, resolution: float | None = None) -> FloorPlan:
     res = None if resolution is None else _resolution(resolution, path, "resolution=")
     if suffix in IMAGE_SUFFIXES:
         grey, alpha = read_image(path)
+        _check_extent(path, path, grey.shape, res, 0.0, 0.0)
         try:
             return FloorPlan(image_to_grid(grey, alpha), res, name=path.stem)
         except ValueError as err:
             raise ValueError(f"{path}: {err}") from err
 
-    try:
-        text = path.read_bytes().decode("utf-8-sig")
-    except UnicodeDecodeError as err:
-        raise ValueError(f"{path}: the map YAML must be UTF-8 text ({err})") from None
-    try:
-        meta = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        raise ValueError(f"{path}: not valid YAML ({err})") from err
-    if not isinstance(meta, dict):
-        kind = type(meta).__name__
-        raise ValueError(f"{path}: expected a mapping of map_server fields, got {kind}")
+    meta = _read_yaml(path)
 
     image_name = _field(meta, "image", path)
-    if not (isinstance(image_name, str) and image_name.strip()):
+    if not (isinstance(image_name, str) and image_name.strip() and "\0" not in image_name):
         raise ValueError(
-            f"{path}: field 'image' must be the image's file name (a non-empty string), "
-            f"got {image_name!r}"
+            f"{path}: field 'image' must be the image's file name (a non-empty string without "
+            f"NUL characters), got {_shown(image_name)}"
         )
     image = Path(image_name)
     image = image if image.is_absolute() else path.parent / image
@@ -392,10 +582,10 @@ def load_map(path: str | Path, resolution: float | None = None) -> FloorPlan:
         )
     negate = meta.get("negate", 0)
     if isinstance(negate, str) or negate not in (0, 1, True, False):
-        raise ValueError(f"{path}: field 'negate' must be 0 or 1, got {negate!r}")
+        raise ValueError(f"{path}: field 'negate' must be 0 or 1, got {_shown(negate)}")
     mode = meta.get("mode", "trinary")
     if not (isinstance(mode, str) and mode in MODES):
-        raise ValueError(f"{path}: field 'mode' must be one of {MODES}, got {mode!r}")
+        raise ValueError(f"{path}: field 'mode' must be one of {MODES}, got {_shown(mode)}")
     start = _start(meta, path)
     circles_field = meta.get("circles")
     circles = (
@@ -403,14 +593,10 @@ def load_map(path: str | Path, resolution: float | None = None) -> FloorPlan:
         if circles_field is None
         else _triples(circles_field, path, "circles", "[x, y, radius] in metres")
     )
-    bad = np.flatnonzero(circles[:, 2] <= 0)
-    if len(bad):
-        k = int(bad[0])
-        raise ValueError(
-            f"{path}: field 'circles' entry {k} needs a radius > 0 metres, got {circles[k, 2]}"
-        )
+    _check_circles(path, circles)
 
-    grey, alpha = read_image(image)
+    grey, alpha = _read_map_image(path, image)
+    _check_extent(path, image, grey.shape, res, ox, oy)
     grid = image_to_grid(
         grey,
         alpha if mode != "raw" else None,
