@@ -235,21 +235,24 @@ def test_truncating_a_log_that_is_not_the_runs_fails_clearly(tmp_path):
 
 
 def test_resume_refuses_changed_settings_and_may_grow_the_budget(tmp_path):
-    run = train(_tiny(1), tmp_path / "run", progress=False)
+    def two(episodes: int = 2, **overrides) -> TrainConfig:  # two episodes in one update
+        return _tiny(episodes, episodes_per_update=2, **overrides)
+
+    run = train(two(), tmp_path / "run", progress=False)
     with pytest.raises(ValueError, match=r"seed: stored 0, given 1; max_local_steps: stored 60"):
-        train(_tiny(2, seed=1, max_local_steps=50), run, resume=True, progress=False)
+        train(two(seed=1, max_local_steps=50), run, resume=True, progress=False)
     with pytest.raises(ValueError, match=r"ppo.learning_rate: stored 0.001, given 0.5"):
-        config = _tiny(1)
+        config = two()
         config.ppo.learning_rate = 0.5
         train(config, run, resume=True, progress=False)
-    with pytest.raises(ValueError, match="episodes: stored 1, given 0"):
-        train(_tiny(0), run, resume=True, progress=False)
+    with pytest.raises(ValueError, match="episodes: stored 2, given 1"):
+        train(two(1), run, resume=True, progress=False)
     with pytest.raises(ValueError, match="already holds a run"):
-        train(_tiny(1), run, progress=False)
+        train(two(), run, progress=False)
     # A changed checkpoint_every is harmless; the same settings resume without a word.
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        train(_tiny(1, checkpoint_every=3), run, resume=True, progress=False)
+        train(two(checkpoint_every=3), run, resume=True, progress=False)
     assert len(_rows(run / "train_log.csv")) == 1
 
 

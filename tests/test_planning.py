@@ -14,6 +14,7 @@ from cso_tutorial.planning.fmm import (
     distance_at_ij,
     geodesic_distance,
     geodesic_field,
+    march,
     nearest_cell_ij,
     traversable_map,
     world_to_fractional_ij,
@@ -82,6 +83,37 @@ def test_walled_in_source_and_far_off_source():
     trav = np.zeros((40, 40), bool)
     trav[:, 30:] = True
     assert np.isinf(geodesic_distance(trav, (20.0, 5.0), RES)).all()
+
+
+def _disc_phi(shape, centre, radius):
+    """Signed distance (cells) to a disc: the zero contour :func:`march` starts from."""
+    ii, jj = np.ogrid[: shape[0], : shape[1]]
+    return np.hypot(ii - centre[0], jj - centre[1]) - radius
+
+
+def test_march_distances_times_masks_and_narrow_band():
+    phi = _disc_phi((60, 60), (30.0, 30.0), 3.0)
+    passable = np.ones((60, 60), bool)
+    passable[:, 45] = False  # a wall the front cannot cross
+    d = march(phi, passable, RES)
+    assert d.dtype == np.float64 and np.isinf(d[:, 45]).all() and np.isinf(d[:, 46:]).all()
+    ring = np.abs(phi) < 20  # away from the seed, first-order FMM is close to Euclidean
+    ring &= passable & (np.arange(60) < 44)[None, :]
+    np.testing.assert_allclose(d[ring], phi[ring] * RES, atol=2 * RES)
+    # at half speed every time doubles; a narrow band leaves far cells infinite
+    # (travel times are not signed: inside the seed disc they count up from its rim too)
+    t = march(phi, passable, RES, speed=np.full((60, 60), 0.5))
+    np.testing.assert_allclose(t[np.isfinite(d)], 2 * np.abs(d[np.isfinite(d)]), rtol=1e-9)
+    near = march(phi, passable, RES, narrow=0.3)
+    assert np.isinf(near[d > 0.4]).all()
+    assert np.array_equal(near[d < 0.2], d[d < 0.2])
+
+
+def test_march_raises_when_the_source_is_walled_in():
+    phi = _disc_phi((20, 20), (10.0, 10.0), 1.5)
+    passable = phi > 2.5  # the disc and its rim masked off: no zero contour left
+    with pytest.raises(ValueError):
+        march(phi, passable, RES)
 
 
 def test_source_just_off_the_traversable_map_is_snapped():

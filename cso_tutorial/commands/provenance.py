@@ -32,8 +32,8 @@ def _option_words(action: argparse.Action, value) -> list[str]:
         return [flag if value else "--no-" + flag[2:]]
     if isinstance(action, argparse._StoreTrueAction):
         return [flag] if value else []
-    if isinstance(action, argparse._StoreFalseAction):
-        return [] if value else [flag]
+    if isinstance(action, argparse._StoreFalseAction):  # None: not given (argparse.SUPPRESS)
+        return [] if value or value is None else [flag]
     if action.nargs == argparse.OPTIONAL and action.const is not None:
         if value is False or value is None:  # the option was not given
             return []

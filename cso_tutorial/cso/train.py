@@ -54,6 +54,7 @@ from __future__ import annotations
 
 import csv
 import io
+import math
 import sys
 import time
 import warnings
@@ -129,6 +130,28 @@ CRITIC_INPUTS = ("privileged", "observed")
 EXPLORABLE_CHANNEL = 5
 #: Where training episodes may run (``TrainConfig.rollouts``).
 ROLLOUTS = ("env", "model")
+#: The integer settings of :class:`TrainConfig` and their least values.
+COUNTS = {
+    "seed": 0,
+    "episodes": 0,
+    "episodes_per_update": 1,
+    "max_local_steps": 1,
+    "bc_episodes": 1,
+    "bc_epochs": 1,
+    "search_generations": 0,
+    "search_population": 1,
+    "search_episodes": 1,
+    "dagger_rounds": 0,
+    "dagger_episodes": 1,
+    "dagger_epochs": 1,
+    "workers": 1,
+    "update_threads": 1,
+    "checkpoint_every": 1,
+    "val_every": 0,
+    "val_scenes": 1,
+    "dagger_val_scenes": 1,
+    "val_max_local_steps": 1,
+}
 
 
 @dataclass
@@ -239,13 +262,25 @@ class TrainConfig:
                     f"TrainConfig.{name} must be one of {', '.join(allowed)}, "
                     f"got {getattr(self, name)!r}"
                 )
-        counts = ("dagger_rounds", "dagger_episodes", "dagger_epochs", "workers", "update_threads")
-        counts += ("search_generations", "search_population", "search_episodes")
-        for name in counts:
+        for name, low in COUNTS.items():
             value = getattr(self, name)
-            low = 0 if name in ("dagger_rounds", "search_generations") else 1
             if isinstance(value, bool) or not isinstance(value, int) or value < low:
                 raise ValueError(f"TrainConfig.{name} must be an integer >= {low}, got {value!r}")
+        if self.episodes < 1 and not (self.dagger_rounds or self.search_generations):
+            raise ValueError(
+                f"TrainConfig.episodes must be an integer >= 1 (0 only with a DAgger or search "
+                f"stage), got {self.episodes}"
+            )
+        for name in ("val_scenes", "dagger_val_scenes"):
+            if not 1 <= getattr(self, name) <= 29:
+                raise ValueError(
+                    f"TrainConfig.{name} must be between 1 and 29 (the validation split), "
+                    f"got {getattr(self, name)}"
+                )
+        self._check_reals()
+        from ..exploration.policies import check_policy_name
+
+        check_policy_name(self.dagger_expert)
         if self.search_generations and self.agent.actor.prior != "greedy-mix":
             raise ValueError(
                 "TrainConfig.search_generations needs the greedy-mix prior (agent.actor.prior), "
@@ -257,6 +292,30 @@ class TrainConfig:
             )
         if not 0.0 <= self.dagger_beta <= 1.0:
             raise ValueError(f"TrainConfig.dagger_beta must be in [0, 1], got {self.dagger_beta!r}")
+
+    def _check_reals(self) -> None:
+        """The real-valued settings, PPO's included (each in its range, finite)."""
+        ppo = self.ppo
+        for name, value, low, high, open_low in (
+            ("curriculum_fraction", self.curriculum_fraction, 0.0, 1.0, False),
+            ("reward_scale", self.reward_scale, 0.0, math.inf, True),
+            ("search_std", self.search_std, 0.0, math.inf, True),
+            ("ppo.learning_rate", ppo.learning_rate, 0.0, math.inf, True),
+            ("ppo.prior_lr_scale", ppo.prior_lr_scale, 0.0, math.inf, True),
+            ("ppo.kl_ref_coef", ppo.kl_ref_coef, 0.0, math.inf, False),
+        ):
+            inside = value > low if open_low else value >= low
+            if not (math.isfinite(value) and inside and value <= high):
+                bracket = "(" if open_low else "["
+                raise ValueError(
+                    f"TrainConfig.{name} must be a finite number in {bracket}{low:g}, {high:g}], "
+                    f"got {value!r}"
+                )
+        if ppo.update_epochs < 1:
+            raise ValueError(f"TrainConfig.ppo.update_epochs must be >= 1, got {ppo.update_epochs}")
+        gamma = self.gamma_per_local_step
+        if gamma is not None and not 0.0 < gamma <= 1.0:
+            raise ValueError(f"TrainConfig.gamma_per_local_step must be in (0, 1], got {gamma!r}")
 
     def to_dict(self) -> dict:
         d = asdict(self)

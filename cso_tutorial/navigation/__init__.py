@@ -29,11 +29,12 @@ from .envs import (
     check_action,
     denormalise_action,
     normalise_command,
+    reset_cost_ms,
 )
 from .evaluate import EpisodeResult, evaluate, run_episode, summarise
 from .guide import GUIDE_SETTINGS, GUIDES, MapGuide
 from .hospital import generate_hospital, nav_masks
-from .layouts import LAYOUT_SPLITS, reset_cost_ms, split_layout_seed, split_of_seed
+from .layouts import LAYOUT_SPLITS, split_layout_seed, split_of_seed
 from .policy import LoadedPolicy, ObsNormalisation, load_policy, save_normalisation, save_policy
 from .shaping import GeodesicPotential, PotentialShaping
 

@@ -35,6 +35,7 @@ Opt-in options, off by default (today's behaviour, bit for bit):
 from __future__ import annotations
 
 import math
+import time
 from collections import OrderedDict
 from dataclasses import dataclass
 from enum import Enum
@@ -1156,3 +1157,21 @@ class ShortRangeNavSimpleEnv(ShortRangeNavBase):
 
     def _out_of_range(self) -> bool:
         return self._dist > self._start_dist + self.RANGE_MARGIN
+
+
+def reset_cost_ms(resets: int = 100, seed: int = 0, warmup: int = 64, **env_kwargs: Any) -> float:
+    """Mean wall time of an unseeded ``reset`` of a :class:`ShortRangeNavEnv`, milliseconds.
+
+    The env is made with ``env_kwargs`` (e.g. ``layout_split="train"``, or nothing for the fixed
+    pool), reset once with ``seed`` and ``warmup`` more times (for the fixed pool: enough to build
+    the world of every layout of the default pool, as training would), then timed over
+    ``resets`` unseeded resets, as a training env resets.
+    """
+    env = ShortRangeNavEnv(**env_kwargs)
+    env.reset(seed=seed)
+    for _ in range(warmup):
+        env.reset()
+    t0 = time.perf_counter()
+    for _ in range(resets):
+        env.reset()
+    return (time.perf_counter() - t0) * 1e3 / resets

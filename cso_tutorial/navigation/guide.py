@@ -11,11 +11,12 @@ robot senses:
    endpoint as an obstacle (odometry is exact in the simulator: the pose the goal bearing is
    computed from). Nothing else is known: unseen space counts as free (the freespace assumption of
    navigation in unknown terrain, as in Koenig and Likhachev's D* Lite, 2002).
-2. **Plan.** Fast Marching from the goal (``skfmm.travel_time``) over the cells farther than
-   ``clearance`` from every marked cell, with a speed that rises from 0.05 to 1 over the next
-   ``soft`` metres, so the path keeps to the middle of doors and corridors. Cells it cannot reach
-   take the time of the nearest reached cell plus a steep penalty per metre, so a descent from
-   anywhere leads into the reached region. The goal's own cell is always passable (and its
+2. **Plan.** Fast Marching from the goal (:func:`~cso_tutorial.planning.fmm.march` with a
+   speed map: ``skfmm.travel_time``) over the cells farther than ``clearance`` from every marked
+   cell, with a speed that rises from 0.05 to 1 over the next ``soft`` metres, so the path
+   keeps to the middle of doors and corridors. Cells it cannot reach take the time of the
+   nearest reached cell plus a steep penalty per metre, so a descent from anywhere leads into
+   the reached region. The goal's own cell is always passable (and its
    3 x 3 cells when marks would close all its neighbours, which leaves the front nowhere to go).
 3. **Replan** on the first update of an episode and then, at most every ``replan_every``
    updates (the robot moves at most 0.1 m per step), by one of two rules:
@@ -441,14 +442,13 @@ class MapGuide:
         self, phi: np.ndarray, passable: np.ndarray, speed: np.ndarray, narrow: float = 0.0
     ) -> np.ndarray:
         """Travel times from the goal over the passable cells (``narrow`` > 0: only up to that
-        time), infinite where the front did not arrive."""
-        import skfmm
+        time, :func:`~cso_tutorial.planning.fmm.march`), infinite where the front did not
+        arrive."""
+        from ..planning.fmm import march  # on first use: importing planning costs scipy.signal
 
         c = self.cell
         try:
-            time = skfmm.travel_time(
-                np.ma.MaskedArray(phi, ~passable), speed, dx=c, order=1, narrow=narrow
-            )
+            return march(phi, passable, c, speed=speed, narrow=narrow)
         except ValueError:
             # every neighbour of the goal's cell is masked (marked cells within ``clearance`` of
             # all of them), so the front has no zero contour to start from: open the goal's
@@ -456,10 +456,7 @@ class MapGuide:
             gi, gj = self.cell_of(*self.goal)
             passable = passable.copy()
             passable[max(gi - 1, 0) : gi + 2, max(gj - 1, 0) : gj + 2] = True
-            time = skfmm.travel_time(
-                np.ma.MaskedArray(phi, ~passable), speed, dx=c, order=1, narrow=narrow
-            )
-        return np.where(passable, np.ma.filled(time, np.inf), np.inf)
+            return march(phi, passable, c, speed=speed, narrow=narrow)
 
     def _fill(self, field: np.ndarray) -> np.ndarray:
         """``field`` with each unreached cell given the time of the nearest reached cell plus

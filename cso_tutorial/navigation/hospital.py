@@ -308,12 +308,12 @@ def nav_masks(plan: FloorPlan) -> NavMasks:
 def geodesic_from(plan: FloorPlan, masks: NavMasks, x: float, y: float) -> np.ndarray:
     """Geodesic distance (metres) from ``(x, y)`` to every coarse block of its component.
 
-    First-order Fast Marching (``skfmm.distance``) on the coarse grid of blocks holding a path
-    cell of the start's component; the source is a 0.1 m disc around the point (a one-cell source
-    is biased). Blocks of other components are ``inf``. Accurate to about one
-    block (0.2 m); about 0.6 ms on a 20 x 14 m plan.
+    First-order Fast Marching (:func:`~cso_tutorial.planning.fmm.march`) on the coarse grid of
+    blocks holding a path cell of the start's component; the source is a 0.1 m disc around the
+    point (a one-cell source is biased). Blocks of other components are ``inf``. Accurate to about
+    one block (0.2 m); about 0.6 ms on a 20 x 14 m plan.
     """
-    import skfmm
+    from ..planning.fmm import march  # on first use: importing planning costs scipy.signal
 
     i, j = plan.world_to_cell(x, y)
     label = masks.component[int(i), int(j)]
@@ -330,5 +330,4 @@ def geodesic_from(plan: FloorPlan, masks: NavMasks, x: float, y: float) -> np.nd
     ci, cj = min(int(i) // f, h - 1), min(int(j) // f, w - 1)
     trav[ci, cj] = True
     phi[ci, cj] = min(phi[ci, cj], -1e-3)
-    d = skfmm.distance(np.ma.MaskedArray(phi, ~trav), dx=size, order=1)
-    return np.where(trav, np.ma.filled(d, np.inf), np.inf) + r0
+    return march(phi, trav, size) + r0

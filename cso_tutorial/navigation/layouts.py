@@ -15,14 +15,13 @@ out) lie below ``SPLIT_STRIDE``: outside every split too.
 
 Cost: a new layout costs a hospital plan, its masks and a pymunk world (about 20-30 ms on one
 core, against about a millisecond for a reset in a cached layout of the fixed pool);
-:func:`reset_cost_ms` measures it. ``ShortRangeNavEnv(episodes_per_layout=m)`` amortises it over
-``m`` consecutive unseeded episodes of one layout.
+:func:`~cso_tutorial.navigation.envs.reset_cost_ms` measures it.
+``ShortRangeNavEnv(episodes_per_layout=m)`` amortises it over ``m`` consecutive unseeded episodes
+of one layout. This module only numbers seeds: it imports nothing of the package (the env imports
+it).
 """
 
 from __future__ import annotations
-
-import time
-from typing import Any
 
 #: Hospital seeds per split slot: split ``n`` owns ``[n * SPLIT_STRIDE, (n + 1) * SPLIT_STRIDE)``.
 SPLIT_STRIDE = 10_000_000
@@ -70,23 +69,3 @@ def split_of_seed(seed: int) -> str | None:
         if slot == n and index < size:
             return name
     return None
-
-
-def reset_cost_ms(resets: int = 100, seed: int = 0, warmup: int = 64, **env_kwargs: Any) -> float:
-    """Mean wall time of an unseeded ``reset`` of a :class:`ShortRangeNavEnv`, milliseconds.
-
-    The env is made with ``env_kwargs`` (e.g. ``layout_split="train"``, or nothing for the fixed
-    pool), reset once with ``seed`` and ``warmup`` more times (for the fixed pool: enough to build
-    the world of every layout of the default pool, as training would), then timed over
-    ``resets`` unseeded resets, as a training env resets.
-    """
-    from .envs import ShortRangeNavEnv
-
-    env = ShortRangeNavEnv(**env_kwargs)
-    env.reset(seed=seed)
-    for _ in range(warmup):
-        env.reset()
-    t0 = time.perf_counter()
-    for _ in range(resets):
-        env.reset()
-    return (time.perf_counter() - t0) * 1e3 / resets

@@ -15,6 +15,10 @@ traversable map (known free cells, known obstacles dilated by the robot radius) 
   source point, not a single cell, and ``D = skfmm_distance + r0``;
 * ``order=1`` (``order=2`` has known numerical failures on masked grids).
 
+:func:`march` is that masked first-order call on its own (distances, or travel times under a
+speed map), for callers that build their own zero contour: the navigation package's geodesic
+blocks and its map guide march through it.
+
 Cost follows the explored region, not the full grid: the front only runs on the bounding box of
 the traversable cells plus a ``margin_cells`` border (exact: everything outside is masked anyway),
 and when that box still has more than ``max_cells`` cells it is **coarsened** by the smallest
@@ -122,6 +126,47 @@ def _snap_source(
     if d[k] > snap_radius_cells:
         return None
     return float(ii[k] + i0), float(jj[k] + j0), float(d[k])
+
+
+def march(
+    phi: np.ndarray,
+    passable: np.ndarray,
+    dx: float,
+    *,
+    speed: np.ndarray | None = None,
+    narrow: float = 0.0,
+) -> np.ndarray:
+    """First-order Fast Marching from the zero contour of ``phi`` over the passable cells.
+
+    One ``skfmm`` call on ``phi`` masked off the cells that are not passable (``order=1``; see
+    the module text), read back with unreachable cells ``inf``.
+
+    Args:
+        phi: ``(H, W)`` float, negative inside the source and positive outside it; the front
+            starts at its zero contour.
+        passable: ``(H, W)`` bool, the cells the front may cross.
+        dx: Cell size (metres).
+        speed: ``(H, W)`` front speed (m/s): travel times (``skfmm.travel_time``) instead of
+            distances (``skfmm.distance``, speed 1 everywhere) when given.
+        narrow: When > 0, the front stops at this distance (or travel time) and the cells beyond
+            are ``inf`` (scikit-fmm's narrow band; the values it does compute are those of the
+            full march).
+
+    Returns:
+        ``(H, W)`` float64 distances from the zero contour (signed: negative inside it) or
+        travel times (not signed), ``inf`` on the cells that are not passable or that the front
+        did not reach.
+
+    Raises:
+        ValueError: ``phi`` has no zero contour among the passable cells (scikit-fmm's error;
+            e.g. a source walled in by masked cells), so there is nothing to march from.
+    """
+    masked = np.ma.MaskedArray(phi, ~passable)
+    if speed is None:
+        out = skfmm.distance(masked, dx=dx, order=1, narrow=narrow)
+    else:
+        out = skfmm.travel_time(masked, speed, dx=dx, order=1, narrow=narrow)
+    return np.where(passable, np.ma.filled(out, np.inf), np.inf)
 
 
 class DistanceField:
@@ -253,10 +298,8 @@ def geodesic_field(
     # The seed disc only sets the zero contour; of its cells, only a core of CORE_RADIUS_CELLS
     # around the source is forced passable, so the disc never reaches across a thin wall.
     passable = grid | (rho <= CORE_RADIUS_CELLS)
-    phi = np.ma.MaskedArray(rho - gr, mask=~passable)
     try:
-        d = skfmm.distance(phi, dx=dx, order=1)
-        dist = np.ma.filled(d, np.inf) + gr * dx
+        dist = march(rho - gr, passable, dx) + gr * dx
     except ValueError:  # no zero contour among the unmasked cells: the seed is walled in
         dist = np.full(grid.shape, np.inf)
     # Inside the seed disc the straight-line distance is exact (and skfmm's is not).
