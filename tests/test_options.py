@@ -83,3 +83,39 @@ def test_none_and_switches_set_their_fields(monkeypatch, tmp_path):
         "--prior none --augment --val-scenes 7 --no-random-start --gamma-per-local-step none"
     )
     assert "--episodes" not in seen["command"]
+
+
+def _parsed_config(monkeypatch, argv: list[str]) -> tuple[TrainConfig, str]:
+    seen = {}
+
+    def fake_train(config, out, resume=False, progress=True, command=""):
+        seen.update(config=config, command=command)
+        raise SystemExit(0)
+
+    monkeypatch.setattr(train_cso, "train", fake_train)
+    with pytest.raises(SystemExit):
+        main(["train-cso", *argv])
+    return seen["config"], seen["command"]
+
+
+def test_the_shipped_recipe_is_the_shipped_checkpoints_training_config(monkeypatch, tmp_path):
+    import json
+
+    from cso_tutorial.settings import data_dir
+
+    meta = json.loads((data_dir() / "checkpoints" / "cso" / "config.json").read_text())
+    stored = TrainConfig.from_dict(meta["train"])
+    config, command = _parsed_config(
+        monkeypatch, ["--recipe", "shipped", "--seed", str(stored.seed), "--out", str(tmp_path)]
+    )
+    assert config.to_dict() == stored.to_dict()
+    assert "--recipe shipped" in command and "--search-generations 5" in command
+
+
+def test_a_flag_given_wins_over_the_recipe(monkeypatch, tmp_path, capsys):
+    config, _ = _parsed_config(
+        monkeypatch, ["--recipe", "prior-mix+search", "--search-episodes", "3", "--out", "x"]
+    )
+    assert config.search_episodes == 3 and config.search_generations == 5
+    assert main(["train-cso", "--recipe", "fast", "--out", str(tmp_path / "r")]) == 2
+    assert "--recipe: no recipe 'fast'; recipes: shipped," in capsys.readouterr().err

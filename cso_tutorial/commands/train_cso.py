@@ -15,6 +15,7 @@ import json
 from pathlib import Path
 
 from ..cso.prior import PRIORS
+from ..cso.recipes import RECIPES, SHIPPED, recipe_argv
 from ..cso.train import CRITIC_INPUTS, ROLLOUTS, VAL_METRICS, TrainConfig, stored_config, train
 from ..exploration.env import REGIMES, REWARDS
 from ..files import check_output_dir, folder_lock
@@ -69,6 +70,8 @@ FLAGS = tuple(o for o in OPTIONS if o is not None)
 def train_cso(args: argparse.Namespace) -> int:
     if args.resume and not Path(args.out).exists():
         raise FileNotFoundError(f"--resume: nothing to resume, {args.out} does not exist")
+    if args.recipe is not None:
+        fill_from_recipe(args)
     config = (stored_config(args.out) if args.resume else None) or TrainConfig()
     apply_options(config, args, FLAGS)
     checked(config.__post_init__, FLAGS, "TrainConfig")  # every flag, before any work
@@ -89,7 +92,19 @@ def train_cso(args: argparse.Namespace) -> int:
     return 0
 
 
-def register(sub: argparse._SubParsersAction) -> None:
+def fill_from_recipe(args: argparse.Namespace) -> None:
+    """Give ``args`` the options of its ``--recipe`` (:mod:`~cso_tutorial.cso.recipes`) that
+    the command line did not: a flag given wins over the recipe."""
+    parser = getattr(args, "subparser", None)
+    if parser is None:  # called without cso_tutorial.cli: a parser of this command alone
+        parser = register(argparse.ArgumentParser().add_subparsers())
+    recipe = parser.parse_args(recipe_argv(args.recipe))
+    for option in FLAGS:
+        if not hasattr(args, option.dest) and hasattr(recipe, option.dest):
+            setattr(args, option.dest, getattr(recipe, option.dest))
+
+
+def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = sub.add_parser("train-cso", help="train the CSO global policy with PPO on generated scenes")
     cut = OPTIONS.index(None)
     add_options(p, TrainConfig(), OPTIONS[:cut])
@@ -101,6 +116,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         "(--episodes may grow them)",
     )
     add_options(p, TrainConfig(), OPTIONS[cut + 1 :])
+    p.add_argument(
+        "--recipe",
+        metavar="NAME",
+        help="start from a named recipe (flags given here win): shipped (the recipe of "
+        f"data/checkpoints/cso, {SHIPPED}) or one of the ablation's rows: {', '.join(RECIPES)}",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--command", help=argparse.SUPPRESS)
     p.set_defaults(func=train_cso)
+    return p
