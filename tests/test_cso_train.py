@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 import torch
 
+import cso_tutorial.cso.ppo_stage as ppo_stage
 import cso_tutorial.cso.train as train_module
 from cso_tutorial import files
 from cso_tutorial.cli import main
@@ -62,15 +63,16 @@ def _assert_same_run(a: Path, b: Path) -> None:
 
 
 def _interrupt(monkeypatch, name: str, when) -> None:
-    """Make ``train_module.<name>`` raise KeyboardInterrupt on the first call ``when`` accepts."""
-    real = getattr(train_module, name)
+    """Make ``<name>`` raise KeyboardInterrupt, where the PPO stage calls it, on the first call
+    ``when`` accepts."""
+    real = getattr(ppo_stage, name)
 
     def fake(*args, **kwargs):
         if when(*args, **kwargs):
             raise KeyboardInterrupt
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(train_module, name, fake)
+    monkeypatch.setattr(ppo_stage, name, fake)
 
 
 def test_curriculum_starts_with_small_and_middle_scenes():

@@ -64,7 +64,7 @@ from .comparators import (
 )
 from .critic import CnnCritic, CriticConfig
 from .ppo import PPOConfig
-from .train import EXPLORABLE_CHANNEL
+from .train_config import EXPLORABLE_CHANNEL
 
 #: Registry name, checkpoint kind, and where the default checkpoint lives (under ``data/``).
 NAME, KIND = "ans", "ans-ppo"

@@ -45,9 +45,10 @@ from ..files import atomic_open, atomic_write_text, check_output_dir
 from ..parallel import map_in_order
 from .checkpoint import AGENT_FILE, CONFIG_FILE, check_finite, read_config, torch_load
 from .checkpoint import save_checkpoint as _save_checkpoint
+from .episodes import scene_for_episode
 from .ppo import PPOConfig, RolloutBuffer, make_optimizer, ppo_update, set_progress
 from .rollout import EpisodeAdapter, episode_generator, reset_seed, run_episode
-from .train import CRITIC_INPUTS, scene_for_episode
+from .train_config import CRITIC_INPUTS
 
 #: The two logs of a comparator run.
 TRAIN_LOG, EPISODES_LOG, CARD = "train_log.csv", "episodes.csv", "README.md"

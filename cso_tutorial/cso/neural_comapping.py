@@ -64,10 +64,10 @@ from .comparators import (
     train_from_call,
 )
 from .critic import CriticConfig
+from .episodes import CsoEpisodeAdapter
 from .graph import GRAPH_KEYS, GraphBatch, graph_from_obs
 from .masks import MaskedCategorical
 from .ppo import PPOConfig
-from .train import CsoEpisodeAdapter
 
 #: Registry name, checkpoint kind, and where the default checkpoint lives (under ``data/``).
 NAME, KIND = "neural-comapping", "neural-comapping-ppo"

@@ -204,7 +204,7 @@ def _fresh_cso(folder: Path) -> None:
 
     from ..cso.agents import CsoAgent
     from ..cso.checkpoint import save_checkpoint
-    from ..cso.train import default_agent
+    from ..cso.train_config import default_agent
 
     torch.manual_seed(0)
     save_checkpoint(folder, CsoAgent(default_agent()))
