@@ -11,6 +11,11 @@ Every option is checked before any episode runs: ``--scenes`` (1 to the split's 
 ``--episodes``, ``--workers`` and ``--max-steps`` (integers >= 1), the policies, the map files,
 the ``--out`` folder (writable, with free space) and, when resuming, its tables' columns and its
 regime (one folder holds one regime).
+
+``--backend ray`` runs the episodes on Ray instead of a pool of local processes, with the same
+rows: a local Ray instance of ``--workers`` CPUs, or with ``--ray-address`` (``auto`` or
+``HOST:PORT`` after ``ray start``) a cluster, ``--workers`` episodes at once on its nodes. It needs
+the optional extra ``pip install 'cso_tutorial[ray]'``, checked with the other options.
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ import time
 from pathlib import Path
 
 from ..files import atomic_write_text, check_output_dir, folder_lock
+from ..parallel import BACKENDS, check_backend
 from .explore import add_sensor_argument
 from .provenance import command_line
 
@@ -81,6 +87,19 @@ def check_counts(args: argparse.Namespace) -> None:
             raise ValueError(f"{option} must be an integer >= 1, got {value}")
 
 
+def check_backend_options(args: argparse.Namespace) -> None:
+    """``--backend`` must be able to run here (``ray``: its optional extra installed), and
+    ``--ray-address`` comes with ``--backend ray`` only.
+
+    Raises:
+        ValueError: naming the option.
+    """
+    backend = args.backend or "process"
+    check_backend(backend, option="--backend")
+    if args.ray_address is not None and backend != "ray":
+        raise ValueError("--ray-address needs --backend ray")
+
+
 #: Names ``--checkpoint`` registered in this process, and their folders.
 _CHECKPOINTS: dict[str, str] = {}
 #: A policy name ``--checkpoint`` accepts: it names files in ``--out``, so it is no path.
@@ -137,6 +156,7 @@ def evaluate(args: argparse.Namespace) -> int:
     from ..exploration.scenes import scenes
 
     check_counts(args)
+    check_backend_options(args)
     named = register_checkpoints(args.checkpoint)
     policies = args.policies or [p for p in DEFAULT_POLICIES if p in policy_names()]
     policies = list(policies) + [n for n in named if n not in policies]
@@ -172,7 +192,14 @@ def evaluate(args: argparse.Namespace) -> int:
             dropped = drop_policies(out, args.replace)
             print(f"--replace: dropped {dropped} earlier episodes of {', '.join(args.replace)}")
         t0 = time.perf_counter()
-        ran = run_tasks(tasks, out, workers=args.workers, settings=settings)
+        ran = run_tasks(
+            tasks,
+            out,
+            workers=args.workers,
+            settings=settings,
+            backend=args.backend or "process",
+            address=args.ray_address,
+        )
         wall = time.perf_counter() - t0
         files = write_report(out)
         if not args.no_gifs:
@@ -247,7 +274,24 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="coverage that ends an episode, in (0, 1] (default the env's 0.98; 1: run to the "
         "step budget or until no reachable frontier is left, the coverage at the budget)",
     )
-    p.add_argument("--workers", type=int, default=2, help="worker processes (>= 1)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=2,
+        help="episodes at once (>= 1): worker processes, or Ray actors with --backend ray",
+    )
+    p.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        help="where the episodes run, with the same results: process (default; a pool on this "
+        "machine) or ray (the optional extra cso_tutorial[ray])",
+    )
+    p.add_argument(
+        "--ray-address",
+        metavar="ADDRESS",
+        help="with --backend ray: the cluster to run on (auto, or HOST:PORT of `ray start "
+        "--head`); default a local Ray instance",
+    )
     p.add_argument("--out", default="out/evaluation")
     p.add_argument("--no-gifs", action="store_true", help="skip the GIF per policy")
     p.set_defaults(func=evaluate)

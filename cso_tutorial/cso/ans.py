@@ -50,15 +50,13 @@ import torch
 from torch import nn
 
 from ..exploration.observation import MAP_CANVAS, MAP_CHANNELS, MAP_SIDE, UNREACHABLE_M
-from ..exploration.policies import GlobalPolicy
 from ..mapping.channels import canvas_factor
 from ..settings import data_dir
 from .comparators import (
     Card,
+    CheckpointPolicy,
     ComparatorTrainConfig,
-    check_bool,
     check_int,
-    check_seed,
     load_comparator,
     train_from_call,
 )
@@ -342,7 +340,7 @@ def goal_to_frontier_row(goal, info: dict, tie_tol_m: float = TIE_TOL_M) -> int:
     return int(tied[np.argmin(d[tied])])
 
 
-class AnsPolicy(GlobalPolicy):
+class AnsPolicy(CheckpointPolicy):
     """The learned ANS global policy of a checkpoint: a goal point, executed as the nearest
     reachable frontier row (:func:`goal_to_frontier_row`).
 
@@ -363,27 +361,14 @@ class AnsPolicy(GlobalPolicy):
     name = NAME
     needs_map = True
 
-    def __init__(
-        self,
-        checkpoint: str | Path | None = None,
-        deterministic: bool = True,
-        seed: int | None = None,
-    ) -> None:
-        super().__init__()
-        self.deterministic = check_bool("deterministic", deterministic)
-        self.seed = check_seed(seed)
-        if checkpoint is not None and not isinstance(checkpoint, str | Path):
-            raise ValueError(f"checkpoint must be a folder path or None, got {checkpoint!r}")
-        folder = Path(checkpoint) if checkpoint is not None else default_checkpoint()
-        if not (folder / "config.json").is_file():
-            raise FileNotFoundError(
-                f"no ANS checkpoint in {folder} (config.json missing); {TRAIN_HINT}"
-            )
-        torch.set_num_threads(1)
-        self.agent, self.config = load_ans(folder)
-        self.checkpoint = folder
-        self.generator = torch.Generator().manual_seed(self.seed or 0)
-        self.last_goal: dict | None = None
+    label = "ANS"
+    train_hint = TRAIN_HINT
+
+    def default_folder(self) -> Path:
+        return default_checkpoint()
+
+    def load(self, folder: Path) -> tuple[nn.Module, dict]:
+        return load_ans(folder)
 
     def reset(self) -> None:
         self.generator = torch.Generator().manual_seed(self.seed or 0)

@@ -74,15 +74,13 @@ import torch
 from torch import nn
 
 from ..exploration.observation import UNREACHABLE_M
-from ..exploration.policies import GlobalPolicy
 from ..settings import data_dir
 from .comparators import (
     Card,
+    CheckpointPolicy,
     ComparatorTrainConfig,
-    check_bool,
     check_int,
     check_real,
-    check_seed,
     load_comparator,
     train_from_call,
 )
@@ -560,7 +558,7 @@ def load_ariadne(folder: str | Path) -> tuple[AriadneAgent, dict]:
 # The policy
 
 
-class AriadnePolicy(GlobalPolicy):
+class AriadnePolicy(CheckpointPolicy):
     """The learned ARiADNE global policy of a checkpoint: a neighbouring viewpoint of the robot's
     node, executed as the nearest reachable frontier row (:func:`viewpoint_to_frontier_row`).
 
@@ -581,26 +579,14 @@ class AriadnePolicy(GlobalPolicy):
 
     name = NAME
 
-    def __init__(
-        self,
-        checkpoint: str | Path | None = None,
-        deterministic: bool = True,
-        seed: int | None = None,
-    ) -> None:
-        super().__init__()
-        self.deterministic = check_bool("deterministic", deterministic)
-        self.seed = check_seed(seed)
-        if checkpoint is not None and not isinstance(checkpoint, str | Path):
-            raise ValueError(f"checkpoint must be a folder path or None, got {checkpoint!r}")
-        folder = Path(checkpoint) if checkpoint is not None else default_checkpoint()
-        if not (folder / "config.json").is_file():
-            raise FileNotFoundError(
-                f"no ARiADNE checkpoint in {folder} (config.json missing); {TRAIN_HINT}"
-            )
-        torch.set_num_threads(1)
-        self.agent, self.config = load_ariadne(folder)
-        self.checkpoint = folder
-        self.reset()
+    label = "ARiADNE"
+    train_hint = TRAIN_HINT
+
+    def default_folder(self) -> Path:
+        return default_checkpoint()
+
+    def load(self, folder: Path) -> tuple[nn.Module, dict]:
+        return load_ariadne(folder)
 
     def reset(self) -> None:
         self.generator = torch.Generator().manual_seed(self.seed or 0)

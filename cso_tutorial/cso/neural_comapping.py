@@ -49,17 +49,16 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from torch import nn
 
 from ..exploration.observation import F_MAX, NODE_FEATURES, UNREACHABLE_M
-from ..exploration.policies import GlobalPolicy
 from ..settings import data_dir
 from .actor import ActorConfig
 from .agents import CsoAgent, CsoAgentConfig
 from .comparators import (
     Card,
+    CheckpointPolicy,
     ComparatorTrainConfig,
-    check_bool,
-    check_seed,
     load_comparator,
     train_from_call,
 )
@@ -202,7 +201,7 @@ def load_neural_comapping(folder: str | Path) -> tuple[NeuralCoMappingAgent, dic
     return load_comparator(folder, KIND, NeuralCoMappingAgent, NcmAgentConfig)
 
 
-class NeuralCoMappingPolicy(GlobalPolicy):
+class NeuralCoMappingPolicy(CheckpointPolicy):
     """The learned NeuralCoMapping global policy of a checkpoint.
 
     Args:
@@ -218,26 +217,14 @@ class NeuralCoMappingPolicy(GlobalPolicy):
 
     name = NAME
 
-    def __init__(
-        self,
-        checkpoint: str | Path | None = None,
-        deterministic: bool = True,
-        seed: int | None = None,
-    ) -> None:
-        super().__init__()
-        self.deterministic = check_bool("deterministic", deterministic)
-        self.seed = check_seed(seed)
-        if checkpoint is not None and not isinstance(checkpoint, str | Path):
-            raise ValueError(f"checkpoint must be a folder path or None, got {checkpoint!r}")
-        folder = Path(checkpoint) if checkpoint is not None else default_checkpoint()
-        if not (folder / "config.json").is_file():
-            raise FileNotFoundError(
-                f"no NeuralCoMapping checkpoint in {folder} (config.json missing); {TRAIN_HINT}"
-            )
-        torch.set_num_threads(1)  # one decision is a tiny graph: threads only add overhead
-        self.agent, self.config = load_neural_comapping(folder)
-        self.checkpoint = folder
-        self.generator = torch.Generator().manual_seed(self.seed or 0)
+    label = "NeuralCoMapping"
+    train_hint = TRAIN_HINT
+
+    def default_folder(self) -> Path:
+        return default_checkpoint()
+
+    def load(self, folder: Path) -> tuple[nn.Module, dict]:
+        return load_neural_comapping(folder)
 
     def reset(self) -> None:
         self.generator = torch.Generator().manual_seed(self.seed or 0)

@@ -9,6 +9,7 @@ import torch
 
 from ..exploration.factory import shared_env
 from ..exploration.scenes import Scene
+from ..parallel import Executor
 from ..world import SIZE_CATEGORIES
 from .agents import CsoAgent
 from .checkpoint import save_checkpoint
@@ -131,8 +132,6 @@ def collect_rollouts(
     one update thread); ``critic`` runs in one of them beside the episodes (they only need the
     actor), then the episodes are valued by the updated critic, as if it had run first.
     """
-    import multiprocessing as mp
-
     config = run.config
     first = (update - 1) * config.episodes_per_update
     episodes = range(first, min(first + config.episodes_per_update, config.episodes))
@@ -147,8 +146,7 @@ def collect_rollouts(
         jobs += [("episode", config, state, e) for e in order]
         _FORKED.update(run=run, critic=critic)
         try:
-            with mp.get_context("fork").Pool(min(config.workers, len(jobs))) as pool:
-                out = pool.map(_pool_job, jobs, chunksize=1)
+            out = Executor(workers=config.workers, start_method="fork").map(_pool_job, jobs)
         finally:
             _FORKED.clear()
         if critic is not None:

@@ -1,9 +1,11 @@
 """Run every policy on every scene, in worker processes, resumably.
 
-A *task* is one episode: (policy, scene, map, step budget, episode index). Tasks run in a
-``multiprocessing`` pool (one torch thread per worker); each finished task appends one row to
-``episodes.csv``, its coverage curve to ``curves.csv``, its trajectory to
-``trajectories/<key>.npy`` and the planning time of each decision to ``decisions/<key>.npy``.
+A *task* is one episode: (policy, scene, map, step budget, episode index). Tasks run on a
+:class:`~cso_tutorial.parallel.Executor` (one torch thread per worker): a pool of spawned
+processes, or Ray actors with ``backend="ray"``, with the same results; each finished task, as
+it arrives, appends one row to ``episodes.csv``, its coverage curve to ``curves.csv``, its
+trajectory to ``trajectories/<key>.npy`` and the planning time of each decision to
+``decisions/<key>.npy``.
 A re-run with the same ``--out`` skips the tasks whose rows are already there, so an interrupted
 evaluation resumes where it stopped.
 
@@ -59,7 +61,6 @@ import csv
 import hashlib
 import io
 import json
-import multiprocessing as mp
 import os
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -74,6 +75,7 @@ from ..exploration import make_config, make_policy, run_episode
 from ..exploration.env import REGIMES, ExplorationEnv, start_pose
 from ..exploration.policies import check_policy_name
 from ..files import atomic_open, atomic_write_text, folder_lock
+from ..parallel import Executor, check_backend
 from ..world.floorplan import FloorPlan
 from ..world.generate import generate_floorplan
 from ..world.mapio import load_map
@@ -671,23 +673,30 @@ def run_tasks(
     workers: int = 1,
     progress: bool = True,
     settings: dict | None = None,
+    backend: str = "process",
+    address: str | None = None,
 ) -> int:
     """Run the tasks not yet done in ``out`` and append their results; returns how many ran.
 
     Args:
         tasks: From :func:`make_tasks`.
         out: The results folder (created if needed).
-        workers: Worker processes, an int >= 1 (capped at the tasks to run and the CPUs).
+        workers: Episodes at once, an int >= 1 (capped at the tasks to run, and at this
+            machine's CPUs unless they run on a Ray cluster at ``address``).
         progress: Show a progress bar.
         settings: The tasks' :func:`run_settings`, when the caller has them already.
+        backend: Where the episodes run, ``"process"`` (a pool of spawned processes) or
+            ``"ray"`` (:class:`~cso_tutorial.parallel.Executor`); the results are the same.
+        address: The ray backend's cluster, or None for a local Ray instance.
 
     Raises:
-        ValueError: ``workers`` is not an int >= 1, ``out`` holds results of another
-            layout (:func:`check_results_folder`), of another regime
-            (:func:`check_folder_sensor`) or of other settings (:func:`check_settings`), the
-            tasks mix regimes, or another run is writing into ``out``; all before any work.
+        ValueError: ``workers`` is not an int >= 1, an unknown or uninstalled ``backend``,
+            ``out`` holds results of another layout (:func:`check_results_folder`), of another
+            regime (:func:`check_folder_sensor`) or of other settings (:func:`check_settings`),
+            the tasks mix regimes, or another run is writing into ``out``; all before any work.
     """
     _check_count("workers", workers)
+    check_backend(backend)
     out = Path(out)
     check_results_folder(out)
     for sensor in sorted({t.sensor for t in tasks}):
@@ -709,11 +718,35 @@ def run_tasks(
     check_settings(out, settings)
     out.mkdir(parents=True, exist_ok=True)
     with folder_lock(out, "evaluate"):
-        return _run_new_tasks(tasks, out, workers, progress, settings)
+        return _run_new_tasks(tasks, out, progress, settings, workers, backend, address)
+
+
+def _executor(workers: int, tasks: Sequence[Task], backend: str, address: str | None) -> Executor:
+    """The executor of ``tasks``: ``workers`` spawned processes or Ray actors, each with one
+    torch thread and the policies registered in this process (:func:`_worker_init`); at most
+    one per task, and one per CPU of this machine unless they run on a Ray cluster."""
+    from ..exploration.policies import POLICIES
+
+    cap = len(tasks) if address is not None else min(len(tasks), os.cpu_count() or 1)
+    registrations = {t.policy: POLICIES[t.policy] for t in tasks}
+    return Executor(
+        backend=backend,
+        workers=max(1, min(workers, cap)),
+        initializer=_worker_init,
+        initargs=(registrations,),
+        start_method="spawn",
+        address=address,
+    )
 
 
 def _run_new_tasks(
-    tasks: Sequence[Task], out: Path, workers: int, progress: bool, settings: dict
+    tasks: Sequence[Task],
+    out: Path,
+    progress: bool,
+    settings: dict,
+    workers: int,
+    backend: str,
+    address: str | None,
 ) -> int:
     """:func:`run_tasks` once it holds the folder: the tasks not done yet, run and recorded."""
     done = done_keys(out)
@@ -731,7 +764,7 @@ def _run_new_tasks(
     from tqdm.auto import tqdm
 
     bar = tqdm(total=len(todo), desc="evaluate", unit="episode", disable=not progress)
-    workers = max(1, min(workers, len(todo), os.cpu_count() or 1))
+    executor = _executor(workers, todo, backend, address)
 
     def record(result: TaskResult) -> None:
         row = result.row
@@ -743,18 +776,7 @@ def _run_new_tasks(
         bar.set_postfix_str(f"{row['policy']} {row['scene']} {row['final_coverage']:.2f}")
         bar.update()
 
-    if workers == 1:
-        _worker_init()
-        for task in todo:
-            record(run_task(task))
-    else:
-        from ..exploration.policies import POLICIES
-
-        registrations = {t.policy: POLICIES[t.policy] for t in todo}
-        with mp.get_context("spawn").Pool(
-            workers, initializer=_worker_init, initargs=(registrations,)
-        ) as pool:
-            for result in pool.imap_unordered(run_task, todo):
-                record(result)
+    for result in executor.imap_unordered(run_task, todo):
+        record(result)
     bar.close()
     return len(todo)
