@@ -18,25 +18,18 @@ lidar ranges), a behaviour-cloning warm start from the gap follower or the privi
 (:mod:`.callbacks`) and SAC beside PPO and A2C.
 """
 
+from .actions import check_action, denormalise_action, normalise_command
+from .base import ShortRangeNavBase
 from .baseline import GapFollower, GeodesicExpert
-from .envs import (
-    COLLISION_RANGE,
-    GOAL_RADIUS,
-    Outcome,
-    ShortRangeNavBase,
-    ShortRangeNavEnv,
-    ShortRangeNavSimpleEnv,
-    check_action,
-    denormalise_action,
-    normalise_command,
-    reset_cost_ms,
-)
+from .complex_env import ShortRangeNavEnv, reset_cost_ms
+from .episode import COLLISION_RANGE, GOAL_RADIUS, Outcome
 from .evaluate import EpisodeResult, evaluate, run_episode, summarise
 from .guide import GUIDE_SETTINGS, GUIDES, MapGuide
 from .hospital import generate_hospital, nav_masks
 from .layouts import LAYOUT_SPLITS, split_layout_seed, split_of_seed
 from .policy import LoadedPolicy, ObsNormalisation, load_policy, save_normalisation, save_policy
 from .shaping import GeodesicPotential, PotentialShaping
+from .simple_env import ShortRangeNavSimpleEnv
 
 ENV_IDS = {
     "complex": "cso_tutorial/ShortRangeNav-v0",

@@ -1,7 +1,8 @@
 """A scripted go-to-goal controller with lidar gap selection, the reference for learned policies.
 
 The controller sees exactly what the agent sees (the normalised observation of
-:class:`~cso_tutorial.navigation.envs.ShortRangeNavEnv`) and works like a follow-the-gap planner:
+:class:`~cso_tutorial.navigation.complex_env.ShortRangeNavEnv`) and works like a follow-the-gap
+planner:
 
 1. Beam endpoints are moved into the robot-centre frame (the lidar sits 0.16 m ahead).
 2. For every beam direction phi, the free length of a corridor of half width ``half_width`` along
@@ -22,7 +23,8 @@ import math
 import numpy as np
 
 from ..world.robots import PIONEER_3AT, PIONEER_LIDAR
-from .envs import R_SCALE, normalise_command
+from .actions import normalise_command
+from .goal_observation import R_SCALE
 from .guide import descend
 
 
@@ -115,7 +117,7 @@ class GeodesicExpert:
     """A privileged teacher: the gap follower steering at a point of the geodesic path.
 
     It reads what no policy is given: the env's map, the robot's pose and the episode's geodesic
-    distance field to the goal (:meth:`~cso_tutorial.navigation.envs.ShortRangeNavEnv.
+    distance field to the goal (:meth:`~cso_tutorial.navigation.complex_env.ShortRangeNavEnv.
     geodesic_potential`, Fast Marching around the obstacles). Each step it walks down the field
     from the robot's 0.2 m block (steepest descent over the 8 neighbours) until the walk is
     ``carrot`` metres from the robot, and gives :class:`GapFollower` that point as its goal (its
@@ -127,8 +129,8 @@ class GeodesicExpert:
     DAgger, :mod:`~cso_tutorial.navigation.warmstart`): the student sees only the observation.
 
     Args:
-        env: The :class:`~cso_tutorial.navigation.envs.ShortRangeNavEnv` it drives (or a wrapper
-            of it); it reads ``env.unwrapped``.
+        env: The :class:`~cso_tutorial.navigation.complex_env.ShortRangeNavEnv` it drives (or a
+            wrapper of it); it reads ``env.unwrapped``.
         carrot: Distance of the steering point along the geodesic path, metres (> 0).
         **gap_kwargs: Arguments of the :class:`GapFollower` it steers with.
     """

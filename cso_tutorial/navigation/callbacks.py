@@ -190,7 +190,7 @@ class Checkpointer(EveryNSteps):
 
 def set_goal_distance(venv, goal_distance: tuple[float, float]) -> None:
     """Set the goal distance of every env of ``venv`` (through all wrappers; see
-    :meth:`~cso_tutorial.navigation.envs.ShortRangeNavEnv.set_goal_distance`)."""
+    :meth:`~cso_tutorial.navigation.complex_env.ShortRangeNavEnv.set_goal_distance`)."""
     venv.env_method("set_goal_distance", tuple(goal_distance))
 
 

@@ -12,7 +12,7 @@ from dataclasses import asdict, dataclass
 import gymnasium as gym
 import numpy as np
 
-from .envs import GOAL_RADIUS, Outcome
+from .episode import GOAL_RADIUS, Outcome
 
 
 @dataclass(frozen=True)
@@ -43,7 +43,7 @@ class EpisodeResult:
 
     @property
     def outcome(self) -> Outcome:
-        """How the episode ended, as an :class:`~cso_tutorial.navigation.envs.Outcome`."""
+        """How the episode ended, as an :class:`~cso_tutorial.navigation.episode.Outcome`."""
         if self.success:
             return Outcome.SUCCESS
         if self.collision:

@@ -2,9 +2,9 @@
 
 Each ``check_*`` takes the reader's function, runs it on fixed boundary cases (an action at the
 edge of the box, a goal straight behind the robot, a distance exactly at the goal radius) and on
-seeded random cases, and compares it with the env's own code: :func:`~.envs.denormalise_action`,
-:func:`~.envs.goal_range_bearing`, and the outcome and reward rules of
-:class:`~.envs.ShortRangeNavBase`. It returns a one-line verdict: "... correct on all N cases",
+seeded random cases, and compares it with the env's own code: :func:`~.actions.denormalise_action`,
+:func:`~.goal_observation.goal_range_bearing`, and the outcome and reward rules of
+:class:`~.base.ShortRangeNavBase`. It returns a one-line verdict: "... correct on all N cases",
 or "... not attempted yet" while the function still raises ``NotImplementedError``. A wrong answer
 (a wrong value, or an exception) raises ``AssertionError`` naming the first failing case and the
 env's value there, never how to compute it.
@@ -18,14 +18,10 @@ from collections.abc import Callable
 import numpy as np
 
 from ..checking import NotAttempted, call_case, not_attempted, passed
-from .envs import (
-    COLLISION_RANGE,
-    R_SCALE,
-    Outcome,
-    ShortRangeNavBase,
-    denormalise_action,
-    goal_range_bearing,
-)
+from .actions import denormalise_action
+from .base import ShortRangeNavBase
+from .episode import COLLISION_RANGE, Outcome
+from .goal_observation import R_SCALE, goal_range_bearing
 
 
 class _Rules:
@@ -54,7 +50,7 @@ class _Rules:
 # ------------------------------------------------------------------------------ notebook 10
 def check_denormalise(fn: Callable[[np.ndarray], tuple[float, float]], n: int = 200) -> str:
     """Exercise 10.1: ``fn(action) -> (v, w)``: a normalised action in ``[-1, 1]^2`` to m/s and
-    rad/s, as :func:`~.envs.denormalise_action`."""
+    rad/s, as :func:`~.actions.denormalise_action`."""
     name = "check_denormalise"
     rng = np.random.default_rng(0)
     edges = [(-1, -1), (1, 1), (0, 0), (-1, 1), (1, -1), (0.5, -0.25)]
@@ -78,7 +74,7 @@ def check_denormalise(fn: Callable[[np.ndarray], tuple[float, float]], n: int = 
 def check_goal_polar(fn: Callable[[tuple, tuple], tuple[float, float]], n: int = 200) -> str:
     """Exercise 10.2: ``fn(pose, goal) -> (r / 10, theta / pi)``: the first two observation
     entries, theta the goal's bearing in the robot frame (counter-clockwise positive) wrapped to
-    ``[-pi, pi)``, as :func:`~.envs.goal_range_bearing`."""
+    ``[-pi, pi)``, as :func:`~.goal_observation.goal_range_bearing`."""
     name = "check_goal_polar"
     rng = np.random.default_rng(1)
     fixed = [

@@ -1,7 +1,7 @@
 """A waypoint guide for the short-range task: Fast Marching on the robot's own lidar map.
 
 The short-range paper's policy is a local planner: a global planner hands it goals it can reach
-without a map. :class:`ShortRangeNavEnv(guide="map") <cso_tutorial.navigation.envs.
+without a map. :class:`ShortRangeNavEnv(guide="map") <cso_tutorial.navigation.complex_env.
 ShortRangeNavEnv>` puts such a global planner in front of the policy, built only from what the
 robot senses:
 

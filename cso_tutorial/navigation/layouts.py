@@ -15,7 +15,7 @@ out) lie below ``SPLIT_STRIDE``: outside every split too.
 
 Cost: a new layout costs a hospital plan, its masks and a pymunk world (about 20-30 ms on one
 core, against about a millisecond for a reset in a cached layout of the fixed pool);
-:func:`~cso_tutorial.navigation.envs.reset_cost_ms` measures it.
+:func:`~cso_tutorial.navigation.complex_env.reset_cost_ms` measures it.
 ``ShortRangeNavEnv(episodes_per_layout=m)`` amortises it over ``m`` consecutive unseeded episodes
 of one layout. This module only numbers seeds: it imports nothing of the package (the env imports
 it).

@@ -27,21 +27,23 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper
 
 from ..world import batch
-from .envs import ShortRangeNavEnv, denormalise_action
+from .actions import denormalise_action
+from .complex_env import ShortRangeNavEnv
 from .guide import scan_cells
 
 __all__ = ["BatchedNavVecEnv", "GroupedSubprocVecEnv", "split_evenly"]
 
 
 class BatchedNavVecEnv(DummyVecEnv):
-    """A ``DummyVecEnv`` of :class:`~cso_tutorial.navigation.envs.ShortRangeNavEnv` s (behind any
-    gymnasium wrappers) whose physics and lidar are computed for all envs in one numpy pass.
+    """A ``DummyVecEnv`` of :class:`~cso_tutorial.navigation.complex_env.ShortRangeNavEnv` s
+    (behind any gymnasium wrappers) whose physics and lidar are computed for all envs in one numpy
+    pass.
 
     Before the envs step one by one (as in SB3's ``DummyVecEnv.step_wait``: wrappers, auto-reset,
     infos; the infos are not deep-copied, since each step's are new dicts),
     :func:`cso_tutorial.world.batch.drive` moves every robot and
     :func:`cso_tutorial.world.batch.scan` reads every lidar, and each env is handed its result
-    (:meth:`~cso_tutorial.navigation.envs.ShortRangeNavBase.prefetch`) instead of stepping pymunk
+    (:meth:`~cso_tutorial.navigation.base.ShortRangeNavBase.prefetch`) instead of stepping pymunk
     and casting its own rays. Without contact the motion is pymunk's to rounding and the ranges are
     the env's own; on contact the robot stops at its last free substep pose instead of sliding
     (the episode ends there either way). ``benchmarks/bench_nav_train.py`` measures the speed.
