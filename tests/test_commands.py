@@ -167,14 +167,18 @@ def parsed(argv):
 
 
 def test_canonical_command_spells_out_every_option_and_reparses_to_the_same_args():
+    from cso_tutorial.commands.evaluate import evaluation_config
+
     argv = ["evaluate", "--policies", "greedy-dist", "random", "--no-gifs", "--out", "a b"]
     line = command_line(parsed(argv))
     assert line == (
         "python -m cso_tutorial evaluate --policies greedy-dist random --split test "
-        "--sensor depth --episodes 3 --workers 2 --out 'a b' --no-gifs"
+        "--sensor depth --episodes 3 --workers 2 --backend process --out 'a b' --no-gifs"
     )
     again = parsed(shlex.split(line)[3:])
-    assert vars(again) | {"subparser": None} == vars(parsed(argv)) | {"subparser": None}
+    assert evaluation_config(again) == evaluation_config(parsed(argv))
+    assert (again.out, again.no_gifs) == ("a b", True)
+    assert command_line(again) == line
     # A bool option is written both ways; display-only options are not recorded.
     study = command_line(parsed(["study", "--curriculum", "--no-progress"]))
     assert "--curriculum" in study and "progress" not in study

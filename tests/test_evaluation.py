@@ -311,14 +311,15 @@ def test_curve_rows_of_an_unfinished_task_are_dropped_on_resume(tmp_path, capsys
 
 # ------------------------------------------------------------------- option checks
 BAD_OPTIONS = [
-    (["--scenes", "0"], "--scenes must be between 1 and 29"),
-    (["--scenes", "-1"], "--scenes must be between 1 and 29"),
-    (["--scenes", "30"], "--scenes must be between 1 and 29"),
-    (["--split", "none", "--scenes", "2"], "--scenes: --split none has no scenes"),
-    (["--episodes", "0"], "--episodes must be an integer >= 1, got 0"),
-    (["--workers", "0"], "--workers must be an integer >= 1, got 0"),
-    (["--workers", "-2"], "--workers must be an integer >= 1, got -2"),
-    (["--max-steps", "0"], "--max-steps must be an integer >= 1, got 0"),
+    (["--scenes", "0"], "--scenes: EvaluationConfig.scenes must be between 1 and 29"),
+    (["--scenes", "-1"], "--scenes: EvaluationConfig.scenes must be between 1 and 29"),
+    (["--scenes", "30"], "--scenes: EvaluationConfig.scenes must be between 1 and 29"),
+    (["--split", "none", "--scenes", "2"], "--scenes: EvaluationConfig.scenes takes the first N"),
+    (["--episodes", "0"], "--episodes: EvaluationConfig.episodes must be an integer >= 1, got 0"),
+    (["--workers", "0"], "--workers: EvaluationConfig.workers must be an integer >= 1, got 0"),
+    (["--workers", "-2"], "--workers: EvaluationConfig.workers must be an integer >= 1, got -2"),
+    (["--max-steps", "0"], "--max-steps: EvaluationConfig.max_steps must be an integer >= 1"),
+    (["--coverage-goal", "1.5"], "--coverage-goal: EvaluationConfig.coverage_goal must be in"),
 ]
 
 

@@ -103,7 +103,7 @@ def test_planning_vs_paper_pairs_table_1():
     ]
     cso, greedy, rnd = planning_vs_paper(rows)
     cso_row = (cso["paper_method"], cso["paper_s"], cso["ours_over_paper"])
-    assert cso_row == ("CSO (Ours)", 0.024, 0.5)
+    assert cso_row == ("CSO", 0.024, 0.5)
     assert (greedy["paper_s"], greedy["ours_over_paper"]) == (0.015, 2.0)
     assert rnd["paper_s"] is None and rnd["ours_over_paper"] is None
 

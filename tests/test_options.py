@@ -119,3 +119,48 @@ def test_a_flag_given_wins_over_the_recipe(monkeypatch, tmp_path, capsys):
     assert config.search_episodes == 3 and config.search_generations == 5
     assert main(["train-cso", "--recipe", "fast", "--out", str(tmp_path / "r")]) == 2
     assert "--recipe: no recipe 'fast'; recipes: shipped," in capsys.readouterr().err
+
+
+def test_every_evaluation_config_field_has_its_flag_and_help():
+    from cso_tutorial.commands import evaluate
+    from cso_tutorial.evaluation.config import EvaluationConfig
+
+    assert {o.path for o in evaluate.OPTIONS} == {
+        f.name for f in dataclasses.fields(EvaluationConfig)
+    }
+    parser = subparsers_of(build_parser())["evaluate"]
+    helps = {a.dest: a.help for a in parser._actions}
+    config = EvaluationConfig()
+    for option in evaluate.OPTIONS:
+        doc = plain(field_docs(EvaluationConfig)[option.path])
+        assert doc[:40] in helps[option.dest], option
+        default = getattr(config, option.path)
+        shown = " ".join(default) if isinstance(default, tuple) else default
+        assert f"(default {shown or 'none'})" in helps[option.dest]
+
+
+def test_evaluate_parses_lists_and_repeated_flags_into_the_config():
+    from cso_tutorial.commands.evaluate import evaluation_config
+
+    parser = subparsers_of(build_parser())["evaluate"]
+    args = parser.parse_args(
+        [
+            "--policies",
+            "random",
+            "greedy-dist",
+            "--checkpoint",
+            "a=x",
+            "--checkpoint",
+            "b=y",
+            "--maps",
+            "--split",
+            "val",
+            "--scenes",
+            "2",
+        ]  # fmt: skip
+    )
+    config = evaluation_config(args)
+    assert config.policies == ("random", "greedy-dist")
+    assert config.checkpoint == ("a=x", "b=y")
+    assert config.maps == () and config.split == "val" and config.scenes == 2
+    assert config.episodes == 3 and config.sensor == "depth" and config.backend == "process"

@@ -70,7 +70,8 @@ def test_ray_without_its_extra_is_one_clear_error(monkeypatch, tmp_path, capsys)
     out = tmp_path / "ev"
     assert main(["evaluate", "--backend", "ray", "--no-gifs", "--out", str(out)]) == 2
     assert capsys.readouterr().err == (
-        "error: --backend ray needs the optional extra: pip install 'cso_tutorial[ray]'\n"
+        "error: --backend: EvaluationConfig.backend ray needs the optional extra: "
+        "pip install 'cso_tutorial[ray]'\n"
     )
     assert not out.exists()  # refused before any work
 
@@ -78,7 +79,9 @@ def test_ray_without_its_extra_is_one_clear_error(monkeypatch, tmp_path, capsys)
 def test_a_ray_address_needs_the_ray_backend(tmp_path, capsys):
     argv = ["evaluate", "--ray-address", "auto", "--no-gifs", "--out", str(tmp_path / "ev")]
     assert main(argv) == 2
-    assert "--ray-address needs --backend ray" in capsys.readouterr().err
+    assert "--ray-address: EvaluationConfig.ray_address needs the ray backend" in (
+        capsys.readouterr().err
+    )
 
 
 def test_ray_gives_the_process_pools_results_in_order(monkeypatch):

@@ -7,10 +7,12 @@ the goal choice matters) or ``lidar`` (the CSO paper's real robot, a 360-degree 
 start, episodes 1 .. N-1 from seeded random starts that depend on the scene and the episode
 index only, so every policy starts episode ``k`` from the same pose.
 
-Every option is checked before any episode runs: ``--scenes`` (1 to the split's size),
-``--episodes``, ``--workers`` and ``--max-steps`` (integers >= 1), the policies, the map files,
-the ``--out`` folder (writable, with free space) and, when resuming, its tables' columns and its
-regime (one folder holds one regime).
+Every flag but ``--out`` and ``--no-gifs`` sets one field of
+:class:`~cso_tutorial.evaluation.config.EvaluationConfig` (:data:`OPTIONS`); its help is the
+field's docstring and its check the config's own (:mod:`.options`). Every option is checked
+before any episode runs: the config's fields (``--scenes`` 1 to the split's size, the counts,
+the regime, the backend), then the policies, the map files, the ``--out`` folder (writable, with
+free space) and, when resuming, its tables' columns and its regime (one folder holds one regime).
 
 ``--backend ray`` runs the episodes on Ray instead of a pool of local processes, with the same
 rows: a local Ray instance of ``--workers`` CPUs, or with ``--ray-address`` (``auto`` or
@@ -26,12 +28,12 @@ import re
 import time
 from pathlib import Path
 
+from ..evaluation.config import DEFAULT_POLICIES, SPLITS, EvaluationConfig
+from ..exploration.env import REGIMES
 from ..files import atomic_write_text, check_output_dir, folder_lock
-from ..parallel import BACKENDS, check_backend
-from .explore import add_sensor_argument
+from ..parallel import BACKENDS
+from .options import Option, add_options, apply_options, checked
 from .provenance import command_line
-
-DEFAULT_POLICIES = ("cso", "greedy-dist", "greedy-info", "random")
 
 
 def write_gifs(tasks, out: Path, policies) -> list[Path]:
@@ -72,32 +74,32 @@ def previous_runs(out: Path) -> list[dict]:
     return [{k: v for k, v in old.items() if k != "runs"}] if "command" in old else []
 
 
-def check_counts(args: argparse.Namespace) -> None:
-    """``--episodes`` and ``--workers`` must be >= 1, ``--max-steps`` too when given.
+#: The options of ``evaluate``, each a field of :class:`EvaluationConfig`, in the order of
+#: its help.
+OPTIONS = (
+    Option("policies", metavar="POLICY"),
+    Option("checkpoint", nargs="append", metavar="NAME=DIR"),
+    Option("replace", metavar="POLICY"),
+    Option("split", choices=SPLITS),
+    Option("scenes"),
+    Option("maps", nargs="*", metavar="MAP"),
+    Option("sensor", choices=tuple(REGIMES)),
+    Option("episodes"),
+    Option("max_steps"),
+    Option("coverage_goal"),
+    Option("workers"),
+    Option("backend", choices=BACKENDS),
+    Option("ray_address", metavar="ADDRESS"),
+)
 
-    Raises:
-        ValueError: naming the option and the value.
-    """
-    for option, value in (
-        ("--episodes", args.episodes),
-        ("--workers", args.workers),
-        ("--max-steps", args.max_steps),
-    ):
-        if value is not None and value < 1:
-            raise ValueError(f"{option} must be an integer >= 1, got {value}")
 
-
-def check_backend_options(args: argparse.Namespace) -> None:
-    """``--backend`` must be able to run here (``ray``: its optional extra installed), and
-    ``--ray-address`` comes with ``--backend ray`` only.
-
-    Raises:
-        ValueError: naming the option.
-    """
-    backend = args.backend or "process"
-    check_backend(backend, option="--backend")
-    if args.ray_address is not None and backend != "ray":
-        raise ValueError("--ray-address needs --backend ray")
+def evaluation_config(args: argparse.Namespace) -> EvaluationConfig:
+    """The :class:`EvaluationConfig` of the options given (the others at their defaults),
+    checked: a bad option is refused naming its flag."""
+    config = EvaluationConfig()
+    apply_options(config, args, OPTIONS)
+    checked(config.__post_init__, OPTIONS, "EvaluationConfig")
+    return config
 
 
 #: Names ``--checkpoint`` registered in this process, and their folders.
@@ -155,56 +157,48 @@ def evaluate(args: argparse.Namespace) -> int:
     from ..exploration.policies import policy_names
     from ..exploration.scenes import scenes
 
-    check_counts(args)
-    check_backend_options(args)
-    named = register_checkpoints(args.checkpoint)
-    policies = args.policies or [p for p in DEFAULT_POLICIES if p in policy_names()]
+    config = evaluation_config(args)
+    named = register_checkpoints(config.checkpoint)
+    policies = config.policies or [p for p in DEFAULT_POLICIES if p in policy_names()]
     policies = list(policies) + [n for n in named if n not in policies]
-    split = [] if args.split == "none" else scenes(args.split)
-    if args.scenes is not None:
-        if not split:
-            raise ValueError("--scenes: --split none has no scenes to take the first N of")
-        if not 1 <= args.scenes <= len(split):
-            raise ValueError(
-                f"--scenes must be between 1 and {len(split)} (the {args.split} split's "
-                f"size), got {args.scenes}"
-            )
-        split = split[: args.scenes]
+    split = [] if config.split == "none" else scenes(config.split)
+    if config.scenes is not None:
+        split = split[: config.scenes]
     tasks = make_tasks(
         policies,
         split,
-        args.maps,
-        args.episodes,
-        args.max_steps,
-        args.sensor,
-        coverage_goal=args.coverage_goal,
+        config.maps,
+        config.episodes,
+        config.max_steps,
+        config.sensor,
+        coverage_goal=config.coverage_goal,
     )
     settings = run_settings(tasks)  # loads every checkpoint: a bad one fails before any work
     out = check_output_dir(args.out, "--out")  # after the inputs: a typo leaves no folder
     check_results_folder(out)
-    check_folder_sensor(out, args.sensor)
-    unknown = sorted(set(args.replace or ()) - set(policies))
+    check_folder_sensor(out, config.sensor)
+    unknown = sorted(set(config.replace) - set(policies))
     if unknown:
         raise ValueError(f"--replace {unknown}: not among the policies evaluated now")
-    check_settings(out, settings, ignore_policies=args.replace or ())
+    check_settings(out, settings, ignore_policies=config.replace)
     with folder_lock(out, "evaluate"):
-        if args.replace:
-            dropped = drop_policies(out, args.replace)
-            print(f"--replace: dropped {dropped} earlier episodes of {', '.join(args.replace)}")
+        if config.replace:
+            dropped = drop_policies(out, config.replace)
+            print(f"--replace: dropped {dropped} earlier episodes of {', '.join(config.replace)}")
         t0 = time.perf_counter()
         ran = run_tasks(
             tasks,
             out,
-            workers=args.workers,
+            workers=config.workers,
             settings=settings,
-            backend=args.backend or "process",
-            address=args.ray_address,
+            backend=config.backend,
+            address=config.ray_address,
         )
         wall = time.perf_counter() - t0
         files = write_report(out)
         if not args.no_gifs:
             files += write_gifs(tasks, out, policies)
-        write_run_record(args, out, policies, split, tasks, ran, wall)
+        write_run_record(args, config, out, policies, split, tasks, ran, wall)
     print(f"{ran} episodes run ({len(tasks) - ran} already done) in {wall:.0f} s")
     print((out / "by_category.md").read_text())
     print((out / "planning_time.md").read_text())
@@ -213,22 +207,24 @@ def evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
-def write_run_record(args, out: Path, policies, split, tasks, ran: int, wall: float) -> None:
+def write_run_record(
+    args, config: EvaluationConfig, out: Path, policies, split, tasks, ran: int, wall: float
+) -> None:
     """``out/run.json``: this command and what it ran, after the earlier runs' records."""
     meta = {
         "command": command_line(args),
         "policies": list(policies),
-        "split": args.split,
+        "split": config.split,
         "scenes": len(split),
-        "maps": [str(m) for m in args.maps],
-        "sensor": args.sensor,
-        "episodes_per_scene": args.episodes,
-        "coverage_goal": args.coverage_goal,
+        "maps": [str(m) for m in config.maps],
+        "sensor": config.sensor,
+        "episodes_per_scene": config.episodes,
+        "coverage_goal": config.coverage_goal,
         "start_poses": "episode 0: the plan's start; 1 .. N-1: seeded random (start_pose)",
         "tasks": len(tasks),
         "ran_now": ran,
         "wall_s_this_run": round(wall, 1),
-        "workers": args.workers,
+        "workers": config.workers,
     }
     meta["runs"] = previous_runs(out) + [dict(meta)]
     atomic_write_text(out / "run.json", json.dumps(meta, indent=2) + "\n")
@@ -236,62 +232,7 @@ def write_run_record(args, out: Path, policies, split, tasks, ran: int, wall: fl
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("evaluate", help="every policy on every scene of a split: tables, curves")
-    p.add_argument("--policies", nargs="+", help=f"default: {' '.join(DEFAULT_POLICIES)}")
-    p.add_argument(
-        "--checkpoint",
-        action="append",
-        metavar="NAME=DIR",
-        help="also evaluate the CSO checkpoint in DIR, as the policy NAME (repeatable)",
-    )
-    p.add_argument(
-        "--replace",
-        nargs="+",
-        metavar="POLICY",
-        help="drop these policies' earlier episodes from --out first, so they run again "
-        "(a retrained checkpoint under the same name)",
-    )
-    p.add_argument("--split", default="test", choices=("train", "val", "test", "none"))
-    p.add_argument(
-        "--scenes", type=int, help="only the first N scenes of the split (1 to its size)"
-    )
-    p.add_argument("--maps", nargs="*", default=[], help="extra map files (ROS YAML or image)")
-    add_sensor_argument(p, default="depth")
-    p.add_argument(
-        "--episodes",
-        type=int,
-        default=3,
-        help="start poses per policy and scene (>= 1; default 3): episode 0 from the plan's "
-        "start, the others from seeded random starts shared by all policies",
-    )
-    p.add_argument(
-        "--max-steps",
-        type=int,
-        help="local-step budget, >= 1 (default: by regime and size category)",
-    )
-    p.add_argument(
-        "--coverage-goal",
-        type=float,
-        help="coverage that ends an episode, in (0, 1] (default the env's 0.98; 1: run to the "
-        "step budget or until no reachable frontier is left, the coverage at the budget)",
-    )
-    p.add_argument(
-        "--workers",
-        type=int,
-        default=2,
-        help="episodes at once (>= 1): worker processes, or Ray actors with --backend ray",
-    )
-    p.add_argument(
-        "--backend",
-        choices=BACKENDS,
-        help="where the episodes run, with the same results: process (default; a pool on this "
-        "machine) or ray (the optional extra cso_tutorial[ray])",
-    )
-    p.add_argument(
-        "--ray-address",
-        metavar="ADDRESS",
-        help="with --backend ray: the cluster to run on (auto, or HOST:PORT of `ray start "
-        "--head`); default a local Ray instance",
-    )
+    add_options(p, EvaluationConfig(), OPTIONS, record_defaults=True)
     p.add_argument("--out", default="out/evaluation")
     p.add_argument("--no-gifs", action="store_true", help="skip the GIF per policy")
     p.set_defaults(func=evaluate)

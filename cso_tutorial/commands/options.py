@@ -37,6 +37,12 @@ class Option:
         choices: The values allowed (None: any value of the field's type).
         also: Further fields (dotted paths) set to the same value.
         none: The word ``"none"`` stands for None (an optional field).
+        nargs: For a tuple field: ``"+"`` (one or more values after the flag), ``"*"`` (zero
+            or more) or ``"append"`` (one value per flag, the flag repeatable).
+        metavar: The value's name in the help (None: argparse's).
+        const: The value the flag sets when given alone, without a value of ``choices`` after
+            it (a field that is off by default, on, or one of ``choices``); None: the flag needs
+            its value.
     """
 
     path: str
@@ -44,6 +50,9 @@ class Option:
     choices: tuple[str, ...] | None = None
     also: tuple[str, ...] = ()
     none: bool = False
+    nargs: str = "+"
+    metavar: str | None = None
+    const: Any = None
 
     @property
     def name(self) -> str:
@@ -109,12 +118,21 @@ def plain(doc: str) -> str:
 
 
 def _rendered(value: Any) -> str:
+    if isinstance(value, tuple):
+        return " ".join(value) if value else "none"
     return "none" if value is None else str(value)
 
 
-def add_options(parser: argparse.ArgumentParser, config: Any, options: Sequence[Option]) -> None:
+def add_options(
+    parser: argparse.ArgumentParser,
+    config: Any,
+    options: Sequence[Option],
+    record_defaults: bool = False,
+) -> None:
     """Add each option to ``parser``: its type, help and default from ``config``'s dataclass
-    (``config`` holds the defaults shown)."""
+    (``config`` holds the defaults shown). With ``record_defaults`` a recorded command line
+    (:func:`~.provenance.canonical_argv`) spells out the options not given with these defaults,
+    for a command whose unset options always take them (not one that resumes a stored run)."""
     for option in options:
         owner, name = resolve(config, option.path)
         doc = field_docs(type(owner)).get(name)
@@ -127,20 +145,40 @@ def add_options(parser: argparse.ArgumentParser, config: Any, options: Sequence[
             help_text = "turn off: " + help_text
         help_text = f"{help_text} (default {_rendered(default)})".replace("%", "%%")
         common = {"dest": option.dest, "default": argparse.SUPPRESS, "help": help_text}
+        if option.const is not None:  # the flag alone, or the flag and one of the choices
+            action = parser.add_argument(
+                option.name,
+                nargs="?",
+                const=option.const,
+                choices=option.choices,
+                metavar=_metavar(option),
+                **common,
+            )
+            if record_defaults:
+                action.recorded_default = default
+            continue
         if kind is bool:  # a switch to the other value: --flag, or --no-flag for a True default
             flag = "--no-" + option.name[2:] if default else option.name
             action = "store_false" if default else "store_true"
             parser.add_argument(flag, action=action, **common)
             continue
+        if typing.get_origin(kind) is tuple:  # values after the flag, or a repeated flag
+            (kind, _) = typing.get_args(kind)
+            if option.nargs == "append":
+                common.update(action="append")
+            else:
+                common.update(nargs=option.nargs)
         parse = _parser(kind, option)
-        parser.add_argument(
+        action = parser.add_argument(
             option.name, type=parse, choices=option.choices, metavar=_metavar(option), **common
         )
+        if record_defaults:
+            action.recorded_default = list(default) if isinstance(default, tuple) else default
 
 
 def _metavar(option: Option) -> str | None:
-    if option.choices is None:
-        return None
+    if option.metavar is not None or option.choices is None:
+        return option.metavar
     return "{" + ",".join(option.choices) + "}"
 
 
@@ -161,6 +199,8 @@ def given(args: argparse.Namespace, options: Sequence[Option]) -> Iterator[tuple
     for option in options:
         if hasattr(args, option.dest):
             value = getattr(args, option.dest)
+            if isinstance(value, list):  # a tuple field's values
+                value = tuple(value)
             yield option, None if option.none and value == "none" else value
 
 

@@ -55,7 +55,10 @@ def canonical_argv(args: argparse.Namespace) -> list[str]:
             continue
         if action.help == argparse.SUPPRESS:
             continue
-        words += _option_words(action, getattr(args, action.dest, None))
+        # An option not given (argparse.SUPPRESS) is spelled out with the default it takes
+        # when its parser records one (commands/options.py's record_defaults).
+        value = getattr(args, action.dest, getattr(action, "recorded_default", None))
+        words += _option_words(action, value)
     return words
 
 

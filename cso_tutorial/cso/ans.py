@@ -56,9 +56,9 @@ from .comparators import (
     Card,
     CheckpointPolicy,
     ComparatorTrainConfig,
+    ComparatorTraining,
     check_int,
     load_comparator,
-    train_from_call,
 )
 from .critic import CnnCritic, CriticConfig
 from .ppo import PPOConfig
@@ -453,85 +453,35 @@ CARD = Card(
 )
 
 
-def train_ans(
-    episodes: int,
-    seed: int,
-    out: str | Path,
-    workers: int = 1,
-    *,
-    episodes_per_update: int = 4,
-    max_local_steps: int = 1000,
-    curriculum_fraction: float = 0.3,
-    sensor: str = "depth",
-    gamma_per_local_step: float | None = None,
-    path_cost_per_m: float = 0.0,
-    reward_scale: float = 1.0,
-    agent: AnsAgentConfig | None = None,
-    ppo: PPOConfig | None = None,
-    progress: bool = False,
-    command: str | None = None,
-) -> Path:
-    """Train ANS's global policy with PPO in the decision-level model (:mod:`~.comparators`).
+#: How :func:`train_ans` trains: this network, adapter and card, and its paper's defaults.
+TRAINING = ComparatorTraining(
+    module=__name__,
+    function="train_ans",
+    imports={
+        "AnsAgentConfig": __name__,
+        "AnsActorConfig": __name__,
+        "CriticConfig": "cso_tutorial.cso.critic",
+        "PPOConfig": "cso_tutorial.cso.ppo",
+    },
+    kind=KIND,
+    agent_cls=AnsAgent,
+    agent_config_cls=AnsAgentConfig,
+    default_agent=default_agent,
+    default_ppo=default_ppo,
+    adapter_fn=_adapter,
+    card=CARD,
+    defaults={"gamma_per_local_step": None, "path_cost_per_m": 0.0},
+)
+
+
+def train_ans(episodes: int, seed: int, out: str | Path, workers: int = 1, **options) -> Path:
+    """Train ANS's global policy with PPO in the decision-level model (:mod:`~.comparators`);
+    the arguments are :meth:`~.comparators.ComparatorTraining.train`'s.
 
     Defaults are ANS's: the explored-area reward with no path term (``path_cost_per_m = 0``:
     0.02 per m^2), the constant discount ``ppo.gamma = 0.99`` per decision
-    (``gamma_per_local_step = None``) and :func:`default_ppo`; the scenes, curriculum and random
-    starts are those of the CSO runs.
-
-    Args:
-        episodes: training episodes.
-        seed: seeds the weights, scenes, resets, sampling and minibatches.
-        out: output folder (must not hold a run); the default checkpoint folder is
-            ``data/checkpoints/ans``.
-        workers: processes running the episodes of an update (the same result for any number).
-        episodes_per_update: whole episodes per PPO update.
-        max_local_steps: local-step cap of a training episode.
-        curriculum_fraction: first fraction of episodes on small and middle scenes only.
-        sensor: the regime, ``"depth"`` (the comparison's) or ``"lidar"``.
-        gamma_per_local_step: semi-MDP discount per local step; None: ``ppo.gamma`` per decision.
-        path_cost_per_m: reward subtracted per metre driven.
-        reward_scale: multiplies the env's reward.
-        agent: network sizes (default :func:`default_agent`).
-        ppo: PPO settings (default :func:`default_ppo`, ANS's).
-        progress: show a progress bar.
-        command: the command line to record (default: the ``python -c`` line of this call).
-
-    Returns:
-        ``out``, holding ``config.json`` + ``agent.pt``, ``train_log.csv``, ``episodes.csv`` and
-        ``README.md``.
-
-    Raises:
-        ValueError: a bad argument (naming it), or ``out`` already holds a run.
+    (``gamma_per_local_step = None``) and :func:`default_ppo`; the network
+    :func:`default_agent`; the scenes, curriculum and random starts are those of the CSO runs.
+    The checkpoint's default folder is ``data/checkpoints/ans``.
     """
-    agent = default_agent() if agent is None else agent
-    if not isinstance(agent, AnsAgentConfig):
-        raise ValueError(f"agent must be an AnsAgentConfig or None, got {type(agent).__name__}")
-    return train_from_call(
-        module=__name__,
-        function="train_ans",
-        imports={
-            "AnsAgentConfig": __name__,
-            "AnsActorConfig": __name__,
-            "CriticConfig": "cso_tutorial.cso.critic",
-            "PPOConfig": "cso_tutorial.cso.ppo",
-        },
-        kind=KIND,
-        agent_cls=AnsAgent,
-        agent_config=agent,
-        adapter_fn=_adapter,
-        card=CARD,
-        out=out,
-        ppo=default_ppo() if ppo is None else ppo,
-        progress=progress,
-        command=command,
-        episodes=episodes,
-        seed=seed,
-        workers=workers,
-        episodes_per_update=episodes_per_update,
-        max_local_steps=max_local_steps,
-        curriculum_fraction=curriculum_fraction,
-        sensor=sensor,
-        gamma_per_local_step=gamma_per_local_step,
-        path_cost_per_m=path_cost_per_m,
-        reward_scale=reward_scale,
-    )
+    return TRAINING.train(episodes, seed, out, workers, **options)

@@ -79,10 +79,10 @@ from .comparators import (
     Card,
     CheckpointPolicy,
     ComparatorTrainConfig,
+    ComparatorTraining,
     check_int,
     check_real,
     load_comparator,
-    train_from_call,
 )
 from .masks import MaskedCategorical
 from .ppo import PPOConfig
@@ -698,82 +698,33 @@ CARD = Card(
 )
 
 
-def train_ariadne(
-    episodes: int,
-    seed: int,
-    out: str | Path,
-    workers: int = 1,
-    *,
-    episodes_per_update: int = 4,
-    max_local_steps: int = 1000,
-    curriculum_fraction: float = 0.3,
-    sensor: str = "depth",
-    gamma_per_local_step: float | None = 0.998,
-    path_cost_per_m: float = 0.01,
-    reward_scale: float = 1.0,
-    agent: AriadneAgentConfig | None = None,
-    ppo: PPOConfig | None = None,
-    progress: bool = False,
-    command: str | None = None,
-) -> Path:
-    """Train ARiADNE with PPO in the decision-level model (:mod:`~.comparators`).
+#: How :func:`train_ariadne` trains: this network, adapter and card, and its paper's defaults.
+TRAINING = ComparatorTraining(
+    module=__name__,
+    function="train_ariadne",
+    imports={
+        "AriadneAgentConfig": __name__,
+        "GraphConfig": __name__,
+        "PPOConfig": "cso_tutorial.cso.ppo",
+    },
+    kind=KIND,
+    agent_cls=AriadneAgent,
+    agent_config_cls=AriadneAgentConfig,
+    default_agent=AriadneAgentConfig,
+    default_ppo=default_ppo,
+    adapter_fn=_adapter,
+    card=CARD,
+    defaults={},
+)
+
+
+def train_ariadne(episodes: int, seed: int, out: str | Path, workers: int = 1, **options) -> Path:
+    """Train ARiADNE with PPO in the decision-level model (:mod:`~.comparators`); the
+    arguments are :meth:`~.comparators.ComparatorTraining.train`'s.
 
     The episode settings are those of the CSO runs (curriculum, random starts, the ``"area"``
-    reward with 0.01 per metre driven, the semi-MDP discount 0.998 per local step).
-
-    Args:
-        episodes: training episodes.
-        seed: seeds the weights, scenes, resets, sampling and minibatches.
-        out: output folder (must not hold a run); the default checkpoint folder is
-            ``data/checkpoints/ariadne``.
-        workers: processes running the episodes of an update (the same result for any number).
-        episodes_per_update: whole episodes per PPO update.
-        max_local_steps: local-step cap of a training episode.
-        curriculum_fraction: first fraction of episodes on small and middle scenes only.
-        sensor: the regime, ``"depth"`` (the comparison's) or ``"lidar"``.
-        gamma_per_local_step: semi-MDP discount per local step; None: ``ppo.gamma`` per decision.
-        path_cost_per_m: reward subtracted per metre driven.
-        reward_scale: multiplies the env's reward.
-        agent: network and graph sizes (default :class:`AriadneAgentConfig`).
-        ppo: PPO settings (default :func:`default_ppo`).
-        progress: show a progress bar.
-        command: the command line to record (default: the ``python -c`` line of this call).
-
-    Returns:
-        ``out``, holding ``config.json`` + ``agent.pt``, ``train_log.csv``, ``episodes.csv`` and
-        ``README.md``.
-
-    Raises:
-        ValueError: a bad argument (naming it), or ``out`` already holds a run.
+    reward with 0.01 per metre driven, the semi-MDP discount 0.998 per local step); the network
+    :class:`AriadneAgentConfig`, PPO :func:`default_ppo`. The checkpoint's default folder is
+    ``data/checkpoints/ariadne``.
     """
-    agent = AriadneAgentConfig() if agent is None else agent
-    if not isinstance(agent, AriadneAgentConfig):
-        raise ValueError(f"agent must be an AriadneAgentConfig or None, got {type(agent).__name__}")
-    return train_from_call(
-        module=__name__,
-        function="train_ariadne",
-        imports={
-            "AriadneAgentConfig": __name__,
-            "GraphConfig": __name__,
-            "PPOConfig": "cso_tutorial.cso.ppo",
-        },
-        kind=KIND,
-        agent_cls=AriadneAgent,
-        agent_config=agent,
-        adapter_fn=_adapter,
-        card=CARD,
-        out=out,
-        ppo=default_ppo() if ppo is None else ppo,
-        progress=progress,
-        command=command,
-        episodes=episodes,
-        seed=seed,
-        workers=workers,
-        episodes_per_update=episodes_per_update,
-        max_local_steps=max_local_steps,
-        curriculum_fraction=curriculum_fraction,
-        sensor=sensor,
-        gamma_per_local_step=gamma_per_local_step,
-        path_cost_per_m=path_cost_per_m,
-        reward_scale=reward_scale,
-    )
+    return TRAINING.train(episodes, seed, out, workers, **options)

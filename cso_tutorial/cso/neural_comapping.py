@@ -59,8 +59,8 @@ from .comparators import (
     Card,
     CheckpointPolicy,
     ComparatorTrainConfig,
+    ComparatorTraining,
     load_comparator,
-    train_from_call,
 )
 from .critic import CriticConfig
 from .episodes import CsoEpisodeAdapter
@@ -272,84 +272,37 @@ CARD = Card(
 )
 
 
+#: How :func:`train_neural_comapping` trains: its network, adapter, card and defaults.
+TRAINING = ComparatorTraining(
+    module=__name__,
+    function="train_neural_comapping",
+    imports={
+        "NcmAgentConfig": __name__,
+        "ActorConfig": "cso_tutorial.cso.actor",
+        "CriticConfig": "cso_tutorial.cso.critic",
+        "PPOConfig": "cso_tutorial.cso.ppo",
+    },
+    kind=KIND,
+    agent_cls=NeuralCoMappingAgent,
+    agent_config_cls=NcmAgentConfig,
+    default_agent=default_agent,
+    default_ppo=default_ppo,
+    adapter_fn=_adapter,
+    card=CARD,
+    defaults={},
+)
+
+
 def train_neural_comapping(
-    episodes: int,
-    seed: int,
-    out: str | Path,
-    workers: int = 1,
-    *,
-    episodes_per_update: int = 4,
-    max_local_steps: int = 1000,
-    curriculum_fraction: float = 0.3,
-    sensor: str = "depth",
-    gamma_per_local_step: float | None = 0.998,
-    path_cost_per_m: float = 0.01,
-    reward_scale: float = 1.0,
-    agent: NcmAgentConfig | None = None,
-    ppo: PPOConfig | None = None,
-    progress: bool = False,
-    command: str | None = None,
+    episodes: int, seed: int, out: str | Path, workers: int = 1, **options
 ) -> Path:
-    """Train NeuralCoMapping with PPO in the decision-level model (:mod:`~.comparators`).
+    """Train NeuralCoMapping with PPO in the decision-level model (:mod:`~.comparators`); the
+    arguments are :meth:`~.comparators.ComparatorTraining.train`'s.
 
     The episode settings are those of the CSO runs (curriculum, random starts, the ``"area"``
     reward with 0.01 per metre driven, the semi-MDP discount 0.998 per local step), so the
-    comparison with CSO isolates the entropy feature and the mask.
-
-    Args:
-        episodes: training episodes.
-        seed: seeds the weights, scenes, resets, sampling and minibatches.
-        out: output folder (must not hold a run); the default checkpoint folder is
-            ``data/checkpoints/neural-comapping``.
-        workers: processes running the episodes of an update (the same result for any number).
-        episodes_per_update: whole episodes per PPO update.
-        max_local_steps: local-step cap of a training episode.
-        curriculum_fraction: first fraction of episodes on small and middle scenes only.
-        sensor: the regime, ``"depth"`` (the comparison's) or ``"lidar"``.
-        gamma_per_local_step: semi-MDP discount per local step; None: ``ppo.gamma`` per decision.
-        path_cost_per_m: reward subtracted per metre driven.
-        reward_scale: multiplies the env's reward.
-        agent: network sizes (default :func:`default_agent`).
-        ppo: PPO settings (default :func:`default_ppo`, NeuralCoMapping's).
-        progress: show a progress bar.
-        command: the command line to record (default: the ``python -c`` line of this call).
-
-    Returns:
-        ``out``, holding ``config.json`` + ``agent.pt``, ``train_log.csv``, ``episodes.csv`` and
-        ``README.md``.
-
-    Raises:
-        ValueError: a bad argument (naming it), or ``out`` already holds a run.
+    comparison with CSO isolates the entropy feature and the mask; the network
+    :func:`default_agent`, PPO :func:`default_ppo`. The checkpoint's default folder is
+    ``data/checkpoints/neural-comapping``.
     """
-    agent = default_agent() if agent is None else agent
-    if not isinstance(agent, NcmAgentConfig):
-        raise ValueError(f"agent must be an NcmAgentConfig or None, got {type(agent).__name__}")
-    return train_from_call(
-        module=__name__,
-        function="train_neural_comapping",
-        imports={
-            "NcmAgentConfig": __name__,
-            "ActorConfig": "cso_tutorial.cso.actor",
-            "CriticConfig": "cso_tutorial.cso.critic",
-            "PPOConfig": "cso_tutorial.cso.ppo",
-        },
-        kind=KIND,
-        agent_cls=NeuralCoMappingAgent,
-        agent_config=agent,
-        adapter_fn=_adapter,
-        card=CARD,
-        out=out,
-        ppo=default_ppo() if ppo is None else ppo,
-        progress=progress,
-        command=command,
-        episodes=episodes,
-        seed=seed,
-        workers=workers,
-        episodes_per_update=episodes_per_update,
-        max_local_steps=max_local_steps,
-        curriculum_fraction=curriculum_fraction,
-        sensor=sensor,
-        gamma_per_local_step=gamma_per_local_step,
-        path_cost_per_m=path_cost_per_m,
-        reward_scale=reward_scale,
-    )
+    return TRAINING.train(episodes, seed, out, workers, **options)

@@ -32,6 +32,7 @@ import numpy as np
 
 from ..settings import repo_root
 from ..world.generate import CATEGORIES
+from .paper import PAPER_ROW, PAPER_TABLE1
 from .report import read_csv
 
 #: The baseline every comparison starts from (the CSO paper's supplement, section 1.3).
@@ -42,22 +43,6 @@ LEARNED = "cso"
 STAND_IN = "greedy-info"
 #: The command that makes the shipped full run (``data/results/exploration``).
 EVALUATE_COMMAND = "python -m cso_tutorial evaluate --out {out}"
-
-#: The CSO paper, supplementary Table 1: planning time per decision in seconds (their machine).
-PAPER_TABLE1_S: dict[str, float] = {
-    "Greedy [11]": 0.015,
-    "ANS": 0.004,
-    "UPEN (RRT)": 0.878,
-    "ARIADNE": 0.012,
-    "NeuralCoMapping": 0.019,
-    "CSO (Ours)": 0.024,
-}
-#: Which row of Table 1 each registered policy corresponds to (Random has none).
-PAPER_COUNTERPART: dict[str, str] = {
-    "greedy-dist": "Greedy [11]",
-    "greedy-info": "Greedy [11]",
-    "cso": "CSO (Ours)",
-}
 
 
 def _ordered_categories(have: set[str]) -> list[str]:
@@ -318,8 +303,8 @@ def planning_vs_paper(planning_rows: list[dict]) -> list[dict]:
     out = []
     for r in planning_rows:
         ours = float(r["planning_time_s"])
-        method = PAPER_COUNTERPART.get(r["policy"])
-        paper = PAPER_TABLE1_S.get(method) if method else None
+        method = PAPER_ROW.get(r["policy"])
+        paper = PAPER_TABLE1.get(method) if method else None
         out.append(
             {
                 "policy": r["policy"],

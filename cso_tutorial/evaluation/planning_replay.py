@@ -37,26 +37,8 @@ import numpy as np
 from ..exploration import ExplorationEnv, make_config, make_policy
 from ..exploration.env import REGIMES, start_pose
 from ..exploration.policies import GlobalPolicy, check_policy_name, policy_names
+from .paper import PAPER_ROW, PAPER_TABLE1
 
-#: The CSO paper's Table 1: planning time per decision, seconds.
-PAPER_TABLE1: dict[str, float] = {
-    "Greedy": 0.015,
-    "ANS": 0.004,
-    "UPEN (RRT)": 0.878,
-    "ARiADNE": 0.012,
-    "NeuralCoMapping": 0.019,
-    "CSO": 0.024,
-}
-#: Our policy -> the paper's row it stands for (the rest are extra rows of ours).
-PAPER_ROW: dict[str, str] = {
-    "greedy-dist": "Greedy",
-    "greedy-info": "Greedy",
-    "ans": "ANS",
-    "rrt-info": "UPEN (RRT)",
-    "ariadne": "ARiADNE",
-    "neural-comapping": "NeuralCoMapping",
-    "cso": "CSO",
-}
 #: Policies that cannot be replayed, and why.
 SKIPPED: dict[str, str] = {
     "oracle": "skipped: privileged, it needs the live env (bound to the ground truth) to plan",
