@@ -33,6 +33,7 @@ from cso_tutorial.exploration import (  # noqa: E402
     make_config,
     make_policy,
 )
+from cso_tutorial.exploration.drive import Explorer  # noqa: E402
 from cso_tutorial.planning.fmm import geodesic_field, world_to_fractional_ij  # noqa: E402
 from cso_tutorial.settings import data_dir  # noqa: E402
 from cso_tutorial.world import load_map  # noqa: E402
@@ -41,15 +42,21 @@ TARGET_MS = 15.0
 STAGES = ("traversable", "frontiers", "fmm", "distances", "entropy", "mask", "select")
 
 
-class CpuTimedEnv(ExplorationEnv):
+class CpuTimedExplorer(Explorer):
     """Also records the CPU time of each decision's state (``thread_time``): on a loaded
     machine wall time includes waiting for a core, CPU time does not."""
 
-    def _decide(self):
+    def decide(self):
         t0 = time.thread_time()
-        decision = super()._decide()
+        decision = super().decide()
         self.state_cpu_ms = (time.thread_time() - t0) * 1e3
         return decision
+
+
+class CpuTimedEnv(ExplorationEnv):
+    """The env, its decisions CPU-timed (``env.explorer.state_cpu_ms``)."""
+
+    explorer_type = CpuTimedExplorer
 
 
 def episode(env: CpuTimedEnv, seed: int, name: str = "greedy-dist"):
@@ -65,7 +72,7 @@ def episode(env: CpuTimedEnv, seed: int, name: str = "greedy-dist"):
         row = dict(env.decision.timings_ms)
         c0 = time.thread_time()
         action, row["select"] = policy.act(obs, info)
-        cpu.append(env.state_cpu_ms + (time.thread_time() - c0) * 1e3)
+        cpu.append(env.explorer.state_cpu_ms + (time.thread_time() - c0) * 1e3)
         rows.append(row)
         obs, _, term, trunc, info = env.step(action)
         done = term or trunc

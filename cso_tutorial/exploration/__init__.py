@@ -11,20 +11,10 @@ paper's real robot, a 360-degree YDLIDAR X2L) and ``"depth"`` (the paper's simul
 experiments: the LIMO's depth camera as a 67.9-degree, 0.3 to 3.0 m fan).
 """
 
-from .env import (
-    F_MAX,
-    N_MAX,
-    P_MAX,
-    REGIMES,
-    STEP_BUDGET,
-    STEP_BUDGETS,
-    XY_SCALE_M,
-    ExplorationConfig,
-    ExplorationEnv,
-    make_config,
-    start_pose,
-)
+from .config import REGIMES, STEP_BUDGET, STEP_BUDGETS, ExplorationConfig, make_config
+from .env import ExplorationEnv
 from .metrics import EpisodeResult, run_episode
+from .observation import F_MAX, N_MAX, P_MAX, XY_SCALE_M
 from .policies import (
     POLICIES,
     GlobalPolicy,
@@ -36,6 +26,7 @@ from .policies import (
     policy_names,
     register_policy,
 )
+from .starts import start_pose
 
 #: The gymnasium id (registered by ``import cso_tutorial``).
 ENV_ID = "cso_tutorial/Exploration-v0"

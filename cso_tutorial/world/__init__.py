@@ -1,7 +1,9 @@
-"""The 2D world: floor plans (generated or loaded), robots and lidars, the pymunk simulation."""
+"""The 2D world: floor plans (generated or loaded), robots and lidars, the pymunk simulation and
+a kinematic stand-in without physics."""
 
 from .floorplan import FREE, OCCUPIED, SIZE_CATEGORIES, UNKNOWN, FloorPlan, size_category
 from .generate import CATEGORIES, generate_floorplan
+from .kinematic import KinematicWorld
 from .lidar import Lidar, LidarScan, RayCaster
 from .mapio import load_map, save_map
 from .robots import (
@@ -28,6 +30,7 @@ __all__ = [
     "UNKNOWN",
     "YDLIDAR_X2L",
     "FloorPlan",
+    "KinematicWorld",
     "Lidar",
     "LidarScan",
     "LidarSpec",
