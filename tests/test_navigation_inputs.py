@@ -30,9 +30,10 @@ def no_work(monkeypatch):
 
     targets = [
         ("cso_tutorial.navigation.evaluate", "evaluate"),
-        ("cso_tutorial.navigation.study", "evaluate_model"),
-        ("cso_tutorial.navigation.study", "train_run"),
-        ("cso_tutorial.commands.study", "train_run"),
+        ("cso_tutorial.navigation.run_eval", "evaluate_model"),
+        ("cso_tutorial.navigation.ship", "evaluate_model"),
+        ("cso_tutorial.navigation.sweep", "train_run"),
+        ("cso_tutorial.commands.study", "train_runs"),
     ]
     modules = [importlib.import_module(module) for module, _ in targets]  # all, before patching
     for module, (_, name) in zip(modules, targets, strict=True):

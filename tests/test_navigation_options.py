@@ -22,7 +22,7 @@ import pytest
 
 import cso_tutorial.navigation as nav
 from cso_tutorial.cli import main
-from cso_tutorial.navigation import study
+from cso_tutorial.navigation import run_eval, study
 from cso_tutorial.navigation.callbacks import (
     GoalCurriculum,
     SuccessCurriculum,
@@ -361,7 +361,8 @@ def test_a_tiny_ppo_run_with_the_on_policy_options(tmp_path, monkeypatch):
         splits.append((kwargs.get("layout_split"), kwargs.get("layout_seed", 0)))
         return evaluate_model(*args, **kwargs)
 
-    monkeypatch.setattr(study, "evaluate_model", recording)
+    # every evaluation of a run goes through run_eval's evaluate_model (the study re-exports it)
+    monkeypatch.setattr(run_eval, "evaluate_model", recording)
     spec = spec_with(
         timesteps=256,
         eval_episodes=2,

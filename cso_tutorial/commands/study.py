@@ -2,12 +2,20 @@
 
 ``study``'s options beyond the paper (procedural layouts, potential-based shaping, the
 success-rate curriculum, observation options, a behaviour-cloning warm start, SAC) are the
-fields of :class:`~cso_tutorial.navigation.study.RunSpec`; every one is off by default, stored in
-the run's ``spec.json``, part of its folder name, and checked before any run starts.
+fields of :class:`~cso_tutorial.navigation.run_spec.RunSpec`; every one is off by default, stored
+in the run's ``spec.json``, part of its folder name, and checked before any run starts.
+
+Every flag of a :class:`~cso_tutorial.navigation.run_spec.RunSpec` field comes from
+:data:`OPTIONS` (:mod:`.options`): its help is the field's docstring, its default the field's and
+its check the spec's own; :func:`run_command` writes a run's command line from the same table.
+The sweep's own flags (``--env``, ``--algos``, ``--seeds``, ``--out``, ``--resume``,
+``--report-only``, ``--parallel-runs``, ``--backend``, ``--ray-address``, ``--progress``) are
+written here. ``--parallel-runs N`` trains N runs at once on the course's executor
+(:mod:`~cso_tutorial.navigation.sweep`), with the run files that one at a time would write.
 
 Model zips read here (``study --resume`` checkpoints, the runs ``nav-ship-model --results`` picks
-from) go through :func:`~cso_tutorial.navigation.study.load_model`, which never unpickles their
-contents: a zip with a pickled entry it cannot rebuild is refused with a one-line error.
+from) go through :func:`~cso_tutorial.navigation.checkpoints.load_model`, which never unpickles
+their contents: a zip with a pickled entry it cannot rebuild is refused with a one-line error.
 """
 
 from __future__ import annotations
@@ -28,81 +36,107 @@ from ..navigation.study import (
     DEFAULT_CONFIGS,
     ENVS,
     LAYOUTS,
-    MAX_FRAME_STACK,
-    SUCCESS_DOWN,
-    SUCCESS_UP,
-    SUCCESS_WINDOW,
+    REWARDS,
     RunSpec,
     check_output_file,
     check_resume_spec,
     read_run_spec,
     ship_best_model,
-    train_run,
+    train_runs,
 )
 from ..navigation.warmstart import EXPERTS
+from ..parallel import BACKENDS, check_backend
+from .options import Option, add_options
 from .provenance import command_line, write_command_log
+
+#: The ``study`` flags that set a :class:`RunSpec` field, in the order of its help (None: where
+#: ``--seeds`` goes).
+OPTIONS = (
+    Option("timesteps"),
+    None,  # --seeds
+    Option("n_envs"),
+    Option("env_workers"),
+    Option("batched_env"),
+    Option("update_threads"),
+    Option("reward", choices=REWARDS),
+    Option("curriculum", choices=("steps", "success"), const=True),
+    Option("eval_episodes"),
+    Option("log_every"),
+    Option("checkpoint_every"),
+    Option("select_every"),
+    Option("layouts", choices=LAYOUTS),
+    Option("episodes_per_layout"),
+    Option("shaping_weight"),
+    Option("shaping_anneal_steps"),
+    Option("shaping_gamma"),
+    Option("prev_action"),
+    Option("goal_bearing", choices=GOAL_BEARINGS),
+    Option("lidar", choices=LIDAR_SCALES),
+    Option("guide", choices=GUIDES),
+    Option("frame_stack"),
+    Option("normalize"),
+    Option("bc_episodes"),
+    Option("bc_epochs"),
+    Option("bc_expert", choices=EXPERTS),
+    Option("dagger_rounds"),
+)
+FLAGS = tuple(o for o in OPTIONS if o is not None)
+#: The defaults of the flags (a spec's ``env`` and ``config`` change none of them).
+DEFAULTS = RunSpec(env="simple", config=DEFAULT_CONFIGS[0])
+#: Fields :func:`run_command` writes even at their default; the others only when they differ.
+ALWAYS_RECORDED = (
+    "timesteps",
+    "n_envs",
+    "reward",
+    "eval_episodes",
+    "log_every",
+    "checkpoint_every",
+    "select_every",
+)
+#: Fields of how a run is computed (not of what), written last by :func:`run_command`.
+RECORDED_LAST = ("env_workers", "batched_env", "update_threads")
+#: The order of a recorded command line (None: ``--seeds``).
+RECORDED = tuple(o for o in OPTIONS if o is None or o.path not in RECORDED_LAST) + tuple(
+    o for o in FLAGS if o.path in RECORDED_LAST
+)
 
 
 def run_command(spec: dict, out: str | Path) -> str:
     """The ``study`` command line that trains the run of ``spec`` (a run's ``spec.json``) into
-    ``out``. ``--seeds k`` trains seeds 0..k-1, so seed ``s`` is reached with ``--seeds s+1``."""
+    ``out``, from :data:`RECORDED`: the fields of :data:`ALWAYS_RECORDED`, and the others that
+    differ from their defaults (a run without options keeps the command line it had before they
+    existed). ``--seeds k`` trains seeds 0..k-1, so seed ``s`` is reached with ``--seeds s+1``."""
     argv = ["study", "--env", spec["env"], "--algos", spec["config"]]
-    argv += ["--timesteps", spec["timesteps"], "--seeds", spec["seed"] + 1]
-    argv += ["--n-envs", spec["n_envs"], "--reward", spec["reward"]]
-    cur = spec.get("curriculum")
-    argv += [] if not cur else ["--curriculum"] if cur is True else ["--curriculum", cur]
-    argv += ["--eval-episodes", spec["eval_episodes"], "--log-every", spec["log_every"]]
-    argv += ["--checkpoint-every", spec["checkpoint_every"], "--select-every", spec["select_every"]]
-    argv += _option_argv(spec)
+    for option in RECORDED:
+        if option is None:
+            argv += ["--seeds", spec["seed"] + 1]
+            continue
+        default = getattr(DEFAULTS, option.path)
+        value = spec.get(option.path, default)
+        if option.path in ALWAYS_RECORDED:
+            argv += [option.name, value]
+        elif value != default:
+            argv += [option.name] if value is True else [option.name, value]
     return command_line([*map(str, argv), "--out", str(out)])
 
 
-#: ``(spec.json key, flag)`` of the options, written by :func:`run_command` when not default.
-OPTION_FLAGS = (
-    ("layouts", "--layouts"),
-    ("episodes_per_layout", "--episodes-per-layout"),
-    ("shaping_weight", "--shaping-weight"),
-    ("shaping_anneal_steps", "--shaping-anneal-steps"),
-    ("shaping_gamma", "--shaping-gamma"),
-    ("prev_action", "--prev-action"),
-    ("goal_bearing", "--goal-bearing"),
-    ("lidar", "--lidar"),
-    ("guide", "--guide"),
-    ("frame_stack", "--frame-stack"),
-    ("normalize", "--normalize"),
-    ("bc_episodes", "--bc-episodes"),
-    ("bc_epochs", "--bc-epochs"),
-    ("bc_expert", "--bc-expert"),
-    ("dagger_rounds", "--dagger-rounds"),
-    ("env_workers", "--env-workers"),
-    ("batched_env", "--batched-env"),
-    ("update_threads", "--update-threads"),
+#: The fields of the ``study`` options that apply to the complex env only: left off (at their
+#: defaults) in the simple runs of a call that trains both envs, refused in a call without the
+#: complex env (where they would change nothing).
+COMPLEX_ONLY_FIELDS = (
+    "curriculum",
+    "layouts",
+    "episodes_per_layout",
+    "lidar",
+    "guide",
+    "batched_env",
 )
-
-
-def _option_argv(spec: dict) -> list:
-    """The flags of the options of ``spec`` that differ from their defaults (a run without
-    options keeps the command line it had before they existed)."""
-    default = vars(RunSpec(env=spec["env"], config=spec["config"]))
-    argv: list = []
-    for key, flag in OPTION_FLAGS:
-        value = spec.get(key, default[key])
-        if value == default[key]:
-            continue
-        argv += [flag] if value is True else [flag, value]
-    return argv
-
-
-#: ``(args attribute, flag, value when off)`` of the ``study`` options that apply to the
-#: complex env only: left off the simple runs of a call that trains both envs, refused in a call
-#: without the complex env (where they would change nothing).
-COMPLEX_ONLY = (
-    ("curriculum", "--curriculum", False),
-    ("layouts", "--layouts", "fixed"),
-    ("episodes_per_layout", "--episodes-per-layout", 1),
-    ("lidar", "--lidar", "linear"),
-    ("guide", "--guide", "none"),
-    ("batched_env", "--batched-env", False),
+#: ``(args attribute, flag, value when off)`` of each of them.
+COMPLEX_ONLY = tuple(
+    (o.dest, o.name, getattr(DEFAULTS, o.path))
+    for path in COMPLEX_ONLY_FIELDS
+    for o in FLAGS
+    if o.path == path
 )
 
 
@@ -118,6 +152,7 @@ def check_study_args(args: argparse.Namespace) -> None:
             f"--seeds must be >= 1 (the number of seeds per configuration, 0..N-1), got "
             f"{args.seeds}"
         )
+    check_parallel_options(args)
     if "complex" in args.env:
         return
     for attr, flag, off in COMPLEX_ONLY:
@@ -128,49 +163,33 @@ def check_study_args(args: argparse.Namespace) -> None:
             )
 
 
+def check_parallel_options(args: argparse.Namespace) -> None:
+    """``--parallel-runs`` must be >= 1, ``--backend`` able to run here (``ray``: its optional
+    extra installed), and ``--ray-address`` comes with ``--backend ray`` only.
+
+    Raises:
+        ValueError: Naming the option.
+    """
+    if args.parallel_runs < 1:
+        raise ValueError(f"--parallel-runs must be an integer >= 1, got {args.parallel_runs}")
+    check_backend(args.backend, option="--backend")
+    if args.ray_address is not None and args.backend != "ray":
+        raise ValueError("--ray-address needs --backend ray")
+
+
 def study_specs(args: argparse.Namespace) -> list[RunSpec]:
     """Every run of a ``study`` call, built (and so checked, :func:`check_study_args` first)
     before the first one trains. Options that apply to the complex env only are left off for
     the simple env."""
     check_study_args(args)
+    fields = {o.path: getattr(args, o.dest) for o in FLAGS}
+    simple = {path: getattr(DEFAULTS, path) for path in COMPLEX_ONLY_FIELDS}
     specs = []
     for env in args.env:
-        complex_only = env == "complex"
+        options = fields if env == "complex" else fields | simple
         for config in args.algos:
             for seed in range(args.seeds):
-                specs.append(
-                    RunSpec(
-                        env=env,
-                        config=config,
-                        reward=args.reward,
-                        seed=seed,
-                        timesteps=args.timesteps,
-                        n_envs=args.n_envs,
-                        curriculum=args.curriculum if complex_only else False,
-                        eval_episodes=args.eval_episodes,
-                        log_every=args.log_every,
-                        checkpoint_every=args.checkpoint_every,
-                        select_every=args.select_every,
-                        layouts=args.layouts if complex_only else "fixed",
-                        episodes_per_layout=args.episodes_per_layout if complex_only else 1,
-                        shaping_weight=args.shaping_weight,
-                        shaping_anneal_steps=args.shaping_anneal_steps,
-                        shaping_gamma=args.shaping_gamma,
-                        prev_action=args.prev_action,
-                        goal_bearing=args.goal_bearing,
-                        lidar=args.lidar if complex_only else "linear",
-                        guide=args.guide if complex_only else "none",
-                        frame_stack=args.frame_stack,
-                        normalize=args.normalize,
-                        bc_episodes=args.bc_episodes,
-                        bc_epochs=args.bc_epochs,
-                        bc_expert=args.bc_expert,
-                        dagger_rounds=args.dagger_rounds,
-                        env_workers=args.env_workers,
-                        batched_env=args.batched_env and complex_only,
-                        update_threads=args.update_threads,
-                    )
-                )
+                specs.append(RunSpec(env=env, config=config, seed=seed, **options))
     return specs
 
 
@@ -278,8 +297,15 @@ def study(args: argparse.Namespace) -> int:
             check_resume_spec(spec, out)
     t0 = time.perf_counter()
     with folder_lock(out, "study"):  # a second study into the folder is refused at once
-        for spec in specs:
-            train_run(spec, out, resume=args.resume, progress_bar=args.progress)
+        train_runs(
+            specs,
+            out,
+            resume=args.resume,
+            progress_bar=args.progress,
+            workers=args.parallel_runs,
+            backend=args.backend,
+            address=args.ray_address,
+        )
         wall = time.perf_counter() - t0
         files = write_study_report(out)
     print((out / "protocol.md").read_text())
@@ -360,92 +386,7 @@ def baseline(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "study", help="train and evaluate SB3 PPO vs A2C (and SAC) on the navigation envs"
-    )
-    p.add_argument(
-        "--env",
-        nargs="+",
-        choices=ENVS,
-        default=["simple"],
-        help="environment(s): simple, complex (default: simple)",
-    )
-    p.add_argument(
-        "--algos",
-        nargs="+",
-        choices=tuple(ALGO_CONFIGS),
-        default=list(DEFAULT_CONFIGS),
-        help="configurations (default: the paper's PPO and A2C ones, all but ppo_batched and sac)",
-    )
-    p.add_argument("--timesteps", type=int, default=100_000, help="steps per run")
-    p.add_argument("--seeds", type=int, default=1, help="seeds per configuration")
-    p.add_argument(
-        "--n-envs",
-        type=int,
-        default=2,
-        help="training envs (8-16 raise the steps per second)",
-    )
-    p.add_argument(
-        "--env-workers",
-        type=int,
-        default=1,
-        help="processes that step the training envs, each a slice in sequence (1: all in the "
-        "training process; the transitions do not depend on it)",
-    )
-    p.add_argument(
-        "--batched-env",
-        action="store_true",
-        help="complex env: step the physics and lidar of all training envs of a process in one "
-        "numpy pass (equal to pymunk's to rounding until a contact ends the episode)",
-    )
-    p.add_argument(
-        "--update-threads",
-        type=int,
-        default=1,
-        help="torch threads of the gradient updates (the rollouts use one; the env workers "
-        "wait during updates, so 2 uses a two-core machine's second core)",
-    )
-    p.add_argument("--reward", choices=("sparse", "shaped"), default="sparse")
-    p.add_argument(
-        "--curriculum",
-        nargs="?",
-        const=True,
-        default=False,
-        choices=("steps", "success"),
-        help="complex env: goals 1-3 m, then 1-6 m, then 1-10 m; alone (or 'steps'): after a "
-        f"third and two thirds of the steps; 'success': one level up at a success rate of "
-        f"{SUCCESS_UP:g} over the last {SUCCESS_WINDOW} training episodes, down at "
-        f"{SUCCESS_DOWN:g}",
-    )
-    p.add_argument("--eval-episodes", type=int, default=100)
-    p.add_argument("--log-every", type=int, default=5_000, help="steps per curve row")
-    p.add_argument("--checkpoint-every", type=int, default=50_000)
-    p.add_argument(
-        "--select-every",
-        type=int,
-        default=0,
-        help="steps between validations that keep best_model.zip (0: off)",
-    )
-    _add_option_arguments(p)
-    p.add_argument("--out", default="runs/study", help="folder of the runs (default runs/study)")
-    p.add_argument(
-        "--resume",
-        action="store_true",
-        help="continue runs from their checkpoints (loaded without unpickling)",
-    )
-    p.add_argument(
-        "--report-only",
-        action="store_true",
-        help="train nothing: regenerate results.md, curves and commands.txt from the run folders",
-    )
-    p.add_argument(
-        "--progress",
-        action=argparse.BooleanOptionalAction,
-        default=sys.stdout.isatty(),
-        help="SB3 progress bar (default: on a terminal)",
-    )
-    p.set_defaults(func=study)
-
+    register_study(sub)
     p = sub.add_parser(
         "nav-baseline", help="evaluate the scripted GapFollower on the study's test episodes"
     )
@@ -467,91 +408,67 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=ship_model)
 
 
-def _add_option_arguments(p: argparse.ArgumentParser) -> None:
-    """The ``study`` flags of the :class:`RunSpec` options (all off by default)."""
-    p.add_argument(
-        "--layouts",
-        choices=LAYOUTS,
-        default="fixed",
-        help="complex env: 'fixed' pool of 16 layouts, or 'procedural': a new layout of the "
-        "training split every episode, validation and test splits for selection and evaluation",
+def register_study(sub: argparse._SubParsersAction) -> None:
+    """The ``study`` parser: its own flags and the :class:`RunSpec` ones (:data:`OPTIONS`)."""
+    p = sub.add_parser(
+        "study", help="train and evaluate SB3 PPO vs A2C (and SAC) on the navigation envs"
     )
     p.add_argument(
-        "--episodes-per-layout",
-        type=int,
-        default=1,
-        help="procedural layouts: training episodes per layout (amortises ~20 ms per layout)",
+        "--env",
+        nargs="+",
+        choices=ENVS,
+        default=["simple"],
+        help="environment(s): simple, complex (default: simple)",
     )
     p.add_argument(
-        "--shaping-weight",
-        type=float,
-        default=0.0,
-        help="potential-based shaping (geodesic distance, Ng et al. 1999) on the sparse reward",
+        "--algos",
+        nargs="+",
+        choices=tuple(ALGO_CONFIGS),
+        default=list(DEFAULT_CONFIGS),
+        help="configurations (default: the paper's PPO and A2C ones, all but ppo_batched and sac)",
     )
+    cut = OPTIONS.index(None)
+    add_options(p, DEFAULTS, OPTIONS[:cut])
+    p.add_argument("--seeds", type=int, default=1, help="seeds per configuration")
+    add_options(p, DEFAULTS, OPTIONS[cut + 1 :])
+    # every field a study run reads is in the parsed arguments, at its default when not given
+    p.set_defaults(**{o.dest: getattr(DEFAULTS, o.path) for o in FLAGS})
+    p.add_argument("--out", default="runs/study", help="folder of the runs (default runs/study)")
     p.add_argument(
-        "--shaping-anneal-steps",
-        type=int,
-        default=None,
-        help="run steps over which the shaping weight falls linearly to 0 (default: constant)",
-    )
-    p.add_argument(
-        "--shaping-gamma",
-        type=float,
-        help="discount of the shaping term (default: the agent's, potential-based for the "
-        "discounted task; 1: pure progress, no bonus for staying far from the goal)",
-    )
-    p.add_argument(
-        "--prev-action", action="store_true", help="append the previous action to the observation"
-    )
-    p.add_argument(
-        "--goal-bearing",
-        choices=GOAL_BEARINGS,
-        default="angle",
-        help="goal bearing as the paper's theta/pi or as (cos, sin), continuous behind the robot",
-    )
-    p.add_argument(
-        "--lidar",
-        choices=LIDAR_SCALES,
-        default="linear",
-        help="complex env: lidar entries as the paper's range/10 or as ln(range), which "
-        "spreads the near ranges that decide collisions",
-    )
-    p.add_argument(
-        "--guide",
-        choices=GUIDES,
-        default="none",
-        help="complex env: 'map' puts in the goal's place the waypoint that Fast Marching plans "
-        "on the robot's own lidar map (unseen space free): a global planner for the local policy",
-    )
-    p.add_argument(
-        "--frame-stack",
-        type=int,
-        default=1,
-        help=f"observations stacked (VecFrameStack), 1-{MAX_FRAME_STACK} (1: none)",
-    )
-    p.add_argument(
-        "--normalize",
+        "--resume",
         action="store_true",
-        help="VecNormalize the observations (statistics saved as JSON beside each model)",
+        help="continue runs from their checkpoints (loaded without unpickling)",
     )
     p.add_argument(
-        "--bc-episodes",
+        "--report-only",
+        action="store_true",
+        help="train nothing: regenerate results.md, curves and commands.txt from the run folders",
+    )
+    p.add_argument(
+        "--parallel-runs",
         type=int,
-        default=0,
-        help="behaviour-cloning warm start: gap-follower episodes to fit the policy to (0: off)",
-    )
-    p.add_argument("--bc-epochs", type=int, default=10, help="epochs of the warm start's fit")
-    p.add_argument(
-        "--bc-expert",
-        choices=EXPERTS,
-        default="gap",
-        help="the warm start's expert: the gap follower, or the privileged geodesic teacher "
-        "(plans on the map; complex env)",
+        default=1,
+        metavar="N",
+        help="runs trained at once (>= 1): worker processes, or Ray actors with --backend ray; "
+        "the run files do not depend on it (default 1: one after another in this process)",
     )
     p.add_argument(
-        "--dagger-rounds",
-        type=int,
-        default=0,
-        help="DAgger rounds after the first fit: the student drives --bc-episodes episodes, "
-        "the expert labels them, the student is refitted on all labels (0: off)",
+        "--backend",
+        choices=BACKENDS,
+        default="process",
+        help="where the parallel runs train, with the same results: process (default; a pool "
+        "on this machine) or ray (the optional extra cso_tutorial[ray])",
     )
+    p.add_argument(
+        "--ray-address",
+        metavar="ADDRESS",
+        help="with --backend ray: the cluster to run on (auto, or HOST:PORT of `ray start "
+        "--head`); default a local Ray instance",
+    )
+    p.add_argument(
+        "--progress",
+        action=argparse.BooleanOptionalAction,
+        default=sys.stdout.isatty(),
+        help="SB3 progress bar (default: on a terminal)",
+    )
+    p.set_defaults(func=study)
