@@ -75,7 +75,7 @@ def main() -> None:
     torch.set_num_threads(1)
 
     plan = load_map(args.map)
-    env = ExplorationEnv(plan=plan, config=make_config(map_channels=False))
+    env = ExplorationEnv(plan=plan, config=make_config(sensor="lidar", map_channels=False))
     policies = {
         name: CsoPolicy(args.checkpoint) if name == "cso" else make_policy(name, seed=args.seed)
         for name in POLICIES

@@ -73,7 +73,9 @@ def main() -> None:
     rows = []
     t0 = time.perf_counter()
     for scene in scenes(args.split):
-        env = ExplorationEnv(plan=scene.floorplan(), config=make_config(map_channels=False))
+        env = ExplorationEnv(
+            plan=scene.floorplan(), config=make_config(sensor="lidar", map_channels=False)
+        )
         for name in args.policies:
             result = run_episode(env, make_policy(name, seed=args.seed), seed=args.seed)
             s = result.summary()

@@ -65,7 +65,9 @@ def _states(category: str, names: tuple[str, ...], decisions: int, max_steps: in
     for scene in scenes("val", (category,)):
         if scene.name not in names:
             continue
-        env = ExplorationEnv(plan=scene.floorplan(), config=make_config(max_steps=max_steps))
+        env = ExplorationEnv(
+            plan=scene.floorplan(), config=make_config(sensor="lidar", max_steps=max_steps)
+        )
         obs, info = env.reset(seed=1)
         teacher = make_policy("greedy-info")
         for _ in range(decisions):

@@ -121,6 +121,15 @@ def test_source_links_resolve_to_viewcode_or_api():
         "api/cso_tutorial.world",
         "module-cso_tutorial.world",
     )
+    # A package's __init__.py is the package (its API page), never a module named __init__.
+    assert resolve_link("cso_tutorial/__init__.py", has) == (
+        "api/cso_tutorial",
+        "module-cso_tutorial",
+    )
+    assert resolve_link("cso_tutorial/navigation/__init__.py", has) == (
+        "api/cso_tutorial.navigation",
+        "module-cso_tutorial.navigation",
+    )
     # No source page: the API page's module entry.
     assert resolve_link("cso_tutorial/settings.py", has) == (
         "api/cso_tutorial.settings",

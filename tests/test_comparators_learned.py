@@ -101,7 +101,7 @@ def states():
 def outside_mask_state():
     """A lidar decision state of a middle scene with reachable frontiers outside the CSO mask."""
     scene = [s for s in scenes("val", ("middle",)) if s.name == "middle-200"][0]
-    env = ExplorationEnv(plan=scene.floorplan(), config=make_config(max_steps=400))
+    env = ExplorationEnv(plan=scene.floorplan(), config=make_config(sensor="lidar", max_steps=400))
     obs, info = env.reset(seed=0)
     obs, *_, info = env.step(make_policy("greedy-info").act(obs, info)[0])
     reachable = np.isfinite(info["frontier_distance_m"])

@@ -331,7 +331,9 @@ def test_every_split_scene_has_its_size_category():
 def test_env_mask_is_never_empty_while_a_frontier_is_reachable():
     from cso_tutorial.exploration import ExplorationEnv, make_config
 
-    env = ExplorationEnv(category="middle", map_seed=5, config=make_config(map_channels=False))
+    env = ExplorationEnv(
+        category="middle", map_seed=5, config=make_config(sensor="lidar", map_channels=False)
+    )
     obs, info = env.reset(seed=0)
     agent = CsoAgent(CsoAgentConfig(critic=SMALL_CRITIC))
     gen = torch.Generator().manual_seed(0)

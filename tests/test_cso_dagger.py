@@ -13,7 +13,7 @@ from cso_tutorial.exploration.scenes import scenes
 
 
 def _env(max_steps: int = 150) -> ExplorationEnv:
-    cfg = make_config(max_steps=max_steps, map_channels=False)
+    cfg = make_config(sensor="lidar", max_steps=max_steps, map_channels=False)
     return ExplorationEnv(plan=None, category="small", config=cfg)
 
 

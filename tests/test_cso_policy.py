@@ -29,7 +29,8 @@ def test_shipped_policy_beats_random_on_test_scenes_at_a_fixed_budget():
     large = [s for s in scenes("test") if s.category == "large"][:2]
     for scene in large:
         env = ExplorationEnv(
-            plan=scene.floorplan(), config=make_config(max_steps=300, map_channels=False)
+            plan=scene.floorplan(),
+            config=make_config(sensor="lidar", max_steps=300, map_channels=False),
         )
         cso = run_episode(env, make_policy("cso", seed=0), seed=0)
         rnd = run_episode(env, make_policy("random", seed=0), seed=0)

@@ -302,7 +302,7 @@ def test_behaviour_cloning_fits_the_teacher(tmp_path):
     from cso_tutorial.exploration.scenes import scenes
 
     torch.manual_seed(0)
-    env = ExplorationEnv(config=make_config(max_steps=200, map_channels=False))
+    env = ExplorationEnv(config=make_config(sensor="lidar", max_steps=200, map_channels=False))
     plans = [(s.floorplan(), k) for k, s in enumerate(scenes("train", ("middle",))[:2])]
     demos = collect_demonstrations(env, make_policy("greedy-info"), plans)
     assert demos["nodes"].shape[1:] == (96, 5) and len(demos["actions"]) >= 4

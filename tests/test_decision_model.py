@@ -16,7 +16,8 @@ VAL = {s.name: s for s in scenes("val")}
 
 def env_for(name: str, **overrides) -> ExplorationEnv:
     return ExplorationEnv(
-        plan=VAL[name].floorplan(), config=make_config(map_channels=False, **overrides)
+        plan=VAL[name].floorplan(),
+        config=make_config(**{"sensor": "lidar", "map_channels": False} | overrides),
     )
 
 
@@ -195,7 +196,9 @@ def test_kinematic_world_stops_before_a_wall():
     grid = np.zeros((40, 40), np.int8)
     grid[:, 30:] = 1  # a wall from x = 1.5 m on
     plan = FloorPlan(grid, 0.05, start=(0.5, 1.0, 0.0))
-    world = KinematicWorld(plan, make_config().robot, Lidar(YDLIDAR_X2L), 0.25, (1.0, 1.0, 0.0))
+    world = KinematicWorld(
+        plan, make_config(sensor="lidar").robot, Lidar(YDLIDAR_X2L), 0.25, (1.0, 1.0, 0.0)
+    )
     r = world.step(0.0, 1.0)  # a turn in place in the open: the full w_max * dt
     assert r.pose == pytest.approx((1.0, 1.0, 0.25)) and not r.collided and r.distance == 0.0
     world.pose = (1.0, 1.0, 0.0)

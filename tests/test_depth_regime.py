@@ -173,8 +173,8 @@ def test_invalid_beams_are_left_out_of_a_mixed_scan():
 
 # --------------------------------------------------------------------------- the regimes
 def test_config_names_the_regime_and_picks_the_sensor():
-    assert set(REGIMES) == {"lidar", "depth"} and ExplorationConfig().sensor == "lidar"
-    lidar, depth = make_config(), make_config(sensor="depth")
+    assert set(REGIMES) == {"lidar", "depth"} and ExplorationConfig().sensor == "depth"
+    lidar, depth = make_config(sensor="lidar"), make_config(sensor="depth")
     assert lidar.range_sensor is YDLIDAR_X2L and lidar.sensor_offset_m == 0.0
     assert depth.range_sensor is ORBBEC_DABAI and depth.sensor_offset_m == 0.1
     assert lidar.local.robust_turns and not lidar.looks_around
@@ -231,7 +231,7 @@ def test_a_start_facing_a_close_wall_spins_until_a_frontier_shows():
     assert curve["step"][0] == 0 and curve["step"][-1] == info["steps"] >= 1
     assert obs["action_mask"].any()
     # The lidar regime would have ended here; the look-around is off there.
-    lidar = ExplorationEnv(plan=plan, config=make_config(map_channels=False))
+    lidar = ExplorationEnv(plan=plan, config=make_config(sensor="lidar", map_channels=False))
     _, linfo = lidar.reset(seed=0)
     assert "local_curve" not in linfo
     r = run_episode(env, make_policy("greedy-info"), seed=0)
@@ -253,7 +253,7 @@ def test_the_lidar_regime_is_unchanged():
         ("greedy-info", "middle", 300, 400, [5, 2, 2, 0, 0, 1, 3, 1, 0, 0], 94, 0.9803558774899614),
     ]
     for policy, category, seed, max_steps, actions, steps, coverage in cases:
-        cfg = make_config(max_steps=max_steps, map_channels=False)
+        cfg = make_config(sensor="lidar", max_steps=max_steps, map_channels=False)
         env = ExplorationEnv(plan=generate_floorplan(category, seed), config=cfg)
         pol = make_policy(policy, seed=0)
         obs, info = env.reset(seed=0)

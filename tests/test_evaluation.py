@@ -424,9 +424,9 @@ def test_cso_ablation_trains_a_row_evaluates_it_and_writes_the_table(tmp_path, m
 
 def test_a_coverage_goal_is_keyed_runs_past_the_default_and_is_not_mixed(tmp_path):
     scene = [_Scene("small", 300)]
-    (full,) = make_tasks(["greedy-dist"], scene, coverage_goal=1)
+    (full,) = make_tasks(["greedy-dist"], scene, sensor="lidar", coverage_goal=1)
     assert full.key == "greedy-dist__small-300__generated__steps-default__goal-1__0"
-    (default,) = make_tasks(["greedy-dist"], scene)
+    (default,) = make_tasks(["greedy-dist"], scene, sensor="lidar")
     assert default.key == "greedy-dist__small-300__generated__steps-default__0"
     a, b = run_task(default).row, run_task(full).row
     assert a["termination"] == "coverage" and a["final_coverage"] >= 0.98

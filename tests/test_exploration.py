@@ -62,7 +62,7 @@ def test_registered_and_passes_check_env():
 
 
 def test_observation_layout(small_plan):
-    env = ExplorationEnv(plan=small_plan, config=make_config(map_channels=True))
+    env = ExplorationEnv(plan=small_plan, config=make_config(sensor="lidar", map_channels=True))
     obs, info = env.reset(seed=0)
     assert env.observation_space.contains(obs)
     assert obs["map"].shape == (6, 120, 120) and obs["nodes"].shape == (N_MAX, 5)
@@ -112,7 +112,9 @@ def brute_force_mask(distances_m, delta_m: float) -> list[int]:
 
 @pytest.mark.parametrize("delta_m", [0.5, 1.0, 4.0])
 def test_action_mask_is_the_valid_distance_range_at_every_decision(small_plan, delta_m):
-    env = ExplorationEnv(plan=small_plan, config=make_config(map_channels=False, delta_m=delta_m))
+    env = ExplorationEnv(
+        plan=small_plan, config=make_config(sensor="lidar", map_channels=False, delta_m=delta_m)
+    )
     obs, info = env.reset(seed=0)
     policy = make_policy("greedy-info")
     masked_reachable = 0
@@ -132,7 +134,7 @@ def test_action_mask_is_the_valid_distance_range_at_every_decision(small_plan, d
 
 
 def test_statuses_are_str_enums(small_plan):
-    env = ExplorationEnv(plan=small_plan, config=make_config(map_channels=False))
+    env = ExplorationEnv(plan=small_plan, config=make_config(sensor="lidar", map_channels=False))
     obs, info = env.reset(seed=0)
     obs, *_, info = env.step(0)
     assert isinstance(info["goal_status"], GoalStatus)
@@ -144,7 +146,7 @@ def test_statuses_are_str_enums(small_plan):
 
 
 def test_same_seed_same_episode():
-    env = ExplorationEnv(category="small", config=make_config(map_channels=False))
+    env = ExplorationEnv(category="small", config=make_config(sensor="lidar", map_channels=False))
     a = run_episode(env, make_policy("random", seed=3), seed=11)
     traj_a = np.asarray(env.trajectory)
     b = run_episode(env, make_policy("random", seed=3), seed=11)
@@ -156,7 +158,7 @@ def test_same_seed_same_episode():
 
 
 def test_greedy_dist_covers_a_small_map(small_plan):
-    env = ExplorationEnv(plan=small_plan, config=make_config(map_channels=False))
+    env = ExplorationEnv(plan=small_plan, config=make_config(sensor="lidar", map_channels=False))
     r = run_episode(env, make_policy("greedy-dist"), seed=0)
     assert r.final_coverage >= 0.95
     assert r.steps <= ex.STEP_BUDGET["small"]
@@ -181,7 +183,9 @@ def test_greedy_dist_covers_a_small_map(small_plan):
 
 
 def test_reward_is_area_minus_path(small_plan):
-    cfg = make_config(map_channels=False, area_reward_per_m2=0.5, path_cost_per_m=0.25)
+    cfg = make_config(
+        sensor="lidar", map_channels=False, area_reward_per_m2=0.5, path_cost_per_m=0.25
+    )
     env = ExplorationEnv(plan=small_plan, config=cfg)
     obs, info = env.reset(seed=0)
     a0, p0 = info["explored_m2"], info["path_m"]
@@ -191,7 +195,9 @@ def test_reward_is_area_minus_path(small_plan):
 
 
 def test_local_steps_are_bounded(small_plan):
-    env = ExplorationEnv(plan=small_plan, config=make_config(map_channels=False, local_steps=3))
+    env = ExplorationEnv(
+        plan=small_plan, config=make_config(sensor="lidar", map_channels=False, local_steps=3)
+    )
     obs, info = env.reset(seed=0)
     obs, r, term, trunc, info = env.step(0)
     c = info["local_curve"]
@@ -203,7 +209,7 @@ def test_local_steps_are_bounded(small_plan):
 
 
 def test_invalid_action_falls_back_to_nearest(small_plan):
-    env = ExplorationEnv(plan=small_plan, config=make_config(map_channels=False))
+    env = ExplorationEnv(plan=small_plan, config=make_config(sensor="lidar", map_channels=False))
     obs, info = env.reset(seed=0)
     goal0 = tuple(info["frontier_xy"][0])
     obs, r, term, trunc, info = env.step(F_MAX - 1)
@@ -211,18 +217,20 @@ def test_invalid_action_falls_back_to_nearest(small_plan):
 
 
 def test_step_budget_truncates(small_plan):
-    env = ExplorationEnv(plan=small_plan, config=make_config(map_channels=False, max_steps=10))
+    env = ExplorationEnv(
+        plan=small_plan, config=make_config(sensor="lidar", map_channels=False, max_steps=10)
+    )
     r = run_episode(env, make_policy("greedy-dist"), seed=0)
     assert r.steps == 10 and r.termination == "step budget"
 
 
 def test_config_errors_name_the_field():
     with pytest.raises(ValueError, match="dt"):
-        make_config(dt=0.5)  # 0.5 m per local step
+        make_config(sensor="lidar", dt=0.5)  # 0.5 m per local step
     with pytest.raises(ValueError, match="coverage_goal"):
-        make_config(coverage_goal=1.5)
+        make_config(sensor="lidar", coverage_goal=1.5)
     with pytest.raises(ValueError, match="unknown ExplorationConfig fields"):
-        make_config(speed=3)
+        make_config(sensor="lidar", speed=3)
     with pytest.raises(ValueError, match="category"):
         ExplorationEnv(category="huge")
 

@@ -199,7 +199,9 @@ def _walled_room() -> FloorPlan:
     ],
 )
 def test_a_start_off_the_explorable_free_space_is_refused(start, why):
-    env = ExplorationEnv(plan=_walled_room(), config=make_config(map_channels=False))
+    env = ExplorationEnv(
+        plan=_walled_room(), config=make_config(sensor="lidar", map_channels=False)
+    )
     pose = re.escape(str(tuple(float(v) for v in start)))
     with pytest.raises(ValueError, match=rf"options\['start'\] {pose} is {why}.* plan 'walled'"):
         env.reset(seed=0, options={"start": start})
@@ -210,11 +212,13 @@ def test_a_start_off_the_explorable_free_space_is_refused(start, why):
 @pytest.mark.parametrize("name", ["small-1", "slam-like-office"])
 def test_plan_starts_and_seeded_random_starts_are_still_accepted(name):
     plan = load_map(data_dir() / "maps" / f"{name}.yaml")
-    env = ExplorationEnv(plan=plan, config=make_config(map_channels=False))
+    env = ExplorationEnv(plan=plan, config=make_config(sensor="lidar", map_channels=False))
     for episode in range(4):  # the plan's start, then seeded random ones
         pose = start_pose(plan, episode)
         _, info = env.reset(seed=episode, options={"start": pose})
         assert env.start == pytest.approx(pose, abs=1e-12) and info["coverage"] > 0
-    env = ExplorationEnv(plan=plan, config=make_config(map_channels=False, random_start=True))
+    env = ExplorationEnv(
+        plan=plan, config=make_config(sensor="lidar", map_channels=False, random_start=True)
+    )
     _, info = env.reset(seed=3)
     assert info["coverage"] > 0

@@ -141,7 +141,8 @@ def test_explore_runs_on_the_shipped_slam_like_map(tmp_path):
     # The map made like a ROS SLAM run (unknown outside, fuzzy walls, arbitrary origin): a short
     # budget here; the full run is the slow test below.
     slam = data_dir() / "maps" / "slam-like-office.yaml"
-    assert main(["explore", "--map", str(slam), "--max-steps", "60", "--out", str(tmp_path)]) == 0
+    argv = ["explore", "--map", str(slam), "--sensor", "lidar", "--max-steps", "60"]
+    assert main([*argv, "--out", str(tmp_path)]) == 0
     s = json.loads((tmp_path / "summary.json").read_text())
     assert s["steps"] == 60 and s["final_coverage"] > 0.2
 
@@ -149,10 +150,8 @@ def test_explore_runs_on_the_shipped_slam_like_map(tmp_path):
 @pytest.mark.slow
 def test_explore_covers_the_shipped_slam_like_map(tmp_path):
     slam = data_dir() / "maps" / "slam-like-office.yaml"
-    assert (
-        main(["explore", "--map", str(slam), "--policy", "greedy-dist", "--out", str(tmp_path)])
-        == 0
-    )
+    argv = ["explore", "--map", str(slam), "--sensor", "lidar", "--policy", "greedy-dist"]
+    assert main([*argv, "--out", str(tmp_path)]) == 0
     assert json.loads((tmp_path / "summary.json").read_text())["final_coverage"] >= 0.95
 
 

@@ -24,7 +24,9 @@ FAST = {"samples": 1, "max_candidates": 3, "horizon_steps": 60, "score": "shortf
 
 
 def reset_env(name: str, seed: int = 0) -> tuple[ExplorationEnv, dict, dict]:
-    env = ExplorationEnv(plan=VAL[name].floorplan(), config=make_config(map_channels=False))
+    env = ExplorationEnv(
+        plan=VAL[name].floorplan(), config=make_config(sensor="lidar", map_channels=False)
+    )
     obs, info = env.reset(seed=seed)
     return env, obs, info
 
@@ -159,7 +161,9 @@ def test_registry_and_privileged_marking(monkeypatch):
 
 
 def test_privileged_episode_binds_and_finishes():
-    env = ExplorationEnv(plan=VAL["small-202"].floorplan(), config=make_config(map_channels=False))
+    env = ExplorationEnv(
+        plan=VAL["small-202"].floorplan(), config=make_config(sensor="lidar", map_channels=False)
+    )
     policy = OraclePolicy(**FAST)
     r = run_privileged_episode(env, policy, seed=0)
     assert policy.env is env and r.final_coverage >= 0.9 and len(policy.planning_ms) >= 1

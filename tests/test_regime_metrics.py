@@ -179,7 +179,7 @@ def test_a_folder_of_one_regime_is_not_resumed_in_the_other(tmp_path, capsys):
     with pytest.raises(ValueError, match="one results folder holds one regime"):
         check_folder_sensor(out, "lidar")
     with pytest.raises(ValueError, match="depth regime"):
-        run_tasks(make_tasks(["random"], [_Scene("small", 300)], max_steps=4), out)
+        run_tasks(make_tasks(["random"], [_Scene("small", 300)], max_steps=4, sensor="lidar"), out)
     check_folder_sensor(out, "depth")  # the same regime resumes
     assert main(argv) == 0  # depth, evaluate's default
     assert "0 episodes run" in capsys.readouterr().out

@@ -28,7 +28,7 @@ def _episode(reward: str, sensor: str = "lidar"):
 @pytest.mark.parametrize("sensor", ["lidar", "depth"])
 def test_the_time_reward_is_minus_the_local_steps_over_k(sensor):
     rewards, steps, info = _episode("time", sensor)
-    k = make_config().local_steps
+    k = make_config(sensor="lidar").local_steps
     assert rewards == [-(b - a) / k for a, b in zip(steps, steps[1:], strict=False)]
     assert sum(rewards) == pytest.approx(-info["steps"] / k)
 
@@ -43,4 +43,4 @@ def test_the_reward_changes_nothing_but_the_reward():
 def test_the_reward_name_is_checked():
     assert REWARDS == ("area", "time")
     with pytest.raises(ValueError, match="ExplorationConfig.reward must be one of area, time"):
-        make_config(reward="coverage")
+        make_config(sensor="lidar", reward="coverage")

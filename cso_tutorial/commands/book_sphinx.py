@@ -37,6 +37,7 @@ def resolve_link(text: str, has_source) -> tuple[str, str] | None:
         dotted = text
     else:
         return None
+    dotted = dotted.removesuffix(".__init__")  # a package's __init__.py is the package
     parts = dotted.split(".")
     for cut in range(len(parts), 0, -1):
         name = ".".join(parts[:cut])

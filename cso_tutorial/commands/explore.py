@@ -1,7 +1,8 @@
 """``python -m cso_tutorial explore``: one exploration episode, measured and animated.
 
-``--sensor lidar|depth`` picks the regime (default lidar: the CSO paper's real robot; depth: a
-depth camera, our stand-in for its simulated experiments and the comparison regime).
+``--sensor lidar|depth`` picks the regime (lidar: the CSO paper's real robot; depth, the
+default of every command: a depth camera, our stand-in for its simulated experiments and the
+comparison regime).
 
 Writes ``DIR/coverage.csv`` (step, explored_m2, coverage, path_m: one row per local step),
 ``DIR/summary.json`` (policy, map, steps, final_coverage, steps_to_90, path_to_90_m,
@@ -21,6 +22,7 @@ import csv
 import json
 from pathlib import Path
 
+from ..exploration.config import DEFAULT_SENSOR
 from ..files import (
     atomic_open,
     atomic_savefig,
@@ -40,9 +42,9 @@ DEFAULT_OUT = "out/explore"
 FALLBACK_POLICY, LEARNED_POLICY = "greedy-dist", "cso"
 
 
-def add_sensor_argument(p: argparse.ArgumentParser, default: str = "lidar") -> None:
-    """``--sensor lidar|depth``: the exploration regime (shared by ``explore`` and ``evaluate``;
-    ``default``: lidar for one episode, depth for the paper's comparison)."""
+def add_sensor_argument(p: argparse.ArgumentParser, default: str = DEFAULT_SENSOR) -> None:
+    """``--sensor lidar|depth``: the exploration regime of ``explore`` (default
+    :data:`~cso_tutorial.exploration.config.DEFAULT_SENSOR`, as every command's)."""
     from ..exploration.env import REGIMES
 
     p.add_argument(
@@ -74,7 +76,7 @@ def cso_beats_greedy_info(sensor: str) -> bool:
     )
 
 
-def default_policy(sensor: str = "lidar") -> str:
+def default_policy(sensor: str = DEFAULT_SENSOR) -> str:
     """CSO where it is registered and beats Greedy-Info in regime ``sensor``
     (:func:`cso_beats_greedy_info`), else Greedy-Dist."""
     from ..exploration.policies import policy_names
@@ -124,7 +126,7 @@ def run_measured_episode(name: str, plan, args: argparse.Namespace):
     config = make_config(
         max_steps=args.max_steps,
         map_channels=getattr(policy, "needs_map", False),
-        sensor=getattr(args, "sensor", "lidar"),
+        sensor=getattr(args, "sensor", DEFAULT_SENSOR),
     )
     env = ExplorationEnv(plan=plan, config=config)
     bar = tqdm(

@@ -18,6 +18,7 @@ import importlib
 import math
 from pathlib import Path
 
+from ..exploration.config import DEFAULT_SENSOR, REGIMES, check_sensor
 from ..files import check_output_dir, folder_lock
 from .provenance import canonical_argv, command_line
 
@@ -53,10 +54,7 @@ def check_args(args: argparse.Namespace) -> None:
     _check_int("--workers", args.workers, 1)
     _check_int("--episodes-per-update", args.episodes_per_update, 1)
     _check_int("--max-local-steps", args.max_local_steps, 1)
-    from ..exploration.env import REGIMES
-
-    if args.sensor not in REGIMES:
-        raise ValueError(f"--sensor must be one of {', '.join(REGIMES)}, got {args.sensor!r}")
+    check_sensor(args.sensor, "--sensor")
     lr = args.learning_rate
     if lr is not None and not (isinstance(lr, int | float) and math.isfinite(lr) and lr > 0):
         raise ValueError(f"--learning-rate must be a finite number > 0, got {lr!r}")
@@ -134,9 +132,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--sensor",
-        choices=("depth", "lidar"),
-        default="depth",
-        help="exploration regime (default depth, the comparison's)",
+        choices=tuple(REGIMES),
+        default=DEFAULT_SENSOR,
+        help=f"exploration regime (default {DEFAULT_SENSOR}, the comparison's)",
     )
     p.add_argument(
         "--episodes-per-update", type=int, default=4, help="episodes per PPO update (default 4)"

@@ -39,6 +39,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from ..exploration.config import DEFAULT_SENSOR, check_sensor
 from ..exploration.env import ExplorationConfig, make_config
 from ..exploration.factory import make_env, shared_env
 from ..exploration.policies import GlobalPolicy
@@ -174,7 +175,7 @@ class ComparatorTrainConfig:
     """first fraction of the episodes drawn from small and middle scenes only"""
     random_start: bool = True
     """random start pose in training episodes"""
-    sensor: str = "depth"
+    sensor: str = DEFAULT_SENSOR
     """the exploration regime (:data:`~cso_tutorial.exploration.env.REGIMES`; the comparison
     regime, that of the shipped CSO checkpoint, is ``"depth"``)"""
     path_cost_per_m: float = 0.01
@@ -191,7 +192,6 @@ class ComparatorTrainConfig:
     """PPO hyperparameters"""
 
     def __post_init__(self) -> None:
-        from ..exploration.env import REGIMES
 
         check_int("episodes", self.episodes, 1)
         check_int("seed", self.seed, 0)
@@ -200,8 +200,7 @@ class ComparatorTrainConfig:
         check_int("max_local_steps", self.max_local_steps, 1)
         check_real("curriculum_fraction", self.curriculum_fraction, 0.0, 1.0)
         check_bool("random_start", self.random_start)
-        if self.sensor not in REGIMES:
-            raise ValueError(f"sensor must be one of {', '.join(REGIMES)}, got {self.sensor!r}")
+        check_sensor(self.sensor)
         check_real("path_cost_per_m", self.path_cost_per_m, 0.0, math.inf)
         check_real("reward_scale", self.reward_scale, 0.0, math.inf, low_open=True)
         if self.gamma_per_local_step is not None:

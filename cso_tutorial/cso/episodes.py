@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from ..exploration.config import DEFAULT_SENSOR
 from ..exploration.env import ExplorationConfig, make_config
 from ..exploration.factory import make_env
 from ..exploration.scenes import Scene, scenes
@@ -50,7 +51,7 @@ def env_config(
     max_local_steps: int,
     random_start: bool,
     map_channels: bool = True,
-    sensor: str = "lidar",
+    sensor: str = DEFAULT_SENSOR,
     reward: str = "area",
 ) -> ExplorationConfig:
     """The :class:`~cso_tutorial.exploration.env.ExplorationConfig` of CSO's training and
@@ -128,7 +129,7 @@ def run_training_episode(
 
 
 def evaluate_policy(
-    agent: CsoAgent, scene_list: list[Scene], max_local_steps: int, sensor: str = "lidar"
+    agent: CsoAgent, scene_list: list[Scene], max_local_steps: int, sensor: str = DEFAULT_SENSOR
 ) -> list[float]:
     """Mean coverage over the local-step budget (the area under the coverage curve divided by the
     budget; after the episode ends its final coverage counts) of the deterministic policy on each

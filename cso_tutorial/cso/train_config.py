@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field
 
+from ..exploration.config import DEFAULT_SENSOR, LEGACY_SENSOR, check_sensor
 from .agents import CsoAgentConfig
 from .critic import CriticConfig
 from .ppo import (
@@ -167,23 +168,24 @@ class TrainConfig:
     reward: str = "area"
     """the env's reward in training episodes, one of :data:`~cso_tutorial.exploration.env.REWARDS`
     (``"area"``: explored area minus path; ``"time"``: -1 per K local steps until the end)"""
-    sensor: str = "lidar"
+    sensor: str = DEFAULT_SENSOR
     """the exploration regime of training and validation episodes, a key of
     :data:`~cso_tutorial.exploration.env.REGIMES` (a stored config without it was trained with
-    the lidar)"""
+    the lidar, :data:`~cso_tutorial.exploration.config.LEGACY_SENSOR`)"""
     ppo: PPOConfig = field(default_factory=default_ppo)
     """PPO hyperparameters"""
     agent: CsoAgentConfig = field(default_factory=default_agent)
     """network sizes"""
 
     def __post_init__(self) -> None:
-        from ..exploration.env import REGIMES, REWARDS
+        from ..exploration.env import REWARDS
+
+        check_sensor(self.sensor, "TrainConfig.sensor")
 
         for name, allowed in (
             ("val_metric", VAL_METRICS),
             ("rollouts", ROLLOUTS),
             ("reward", REWARDS),
-            ("sensor", tuple(REGIMES)),
             ("critic_input", CRITIC_INPUTS),
         ):
             if getattr(self, name) not in allowed:
@@ -255,7 +257,7 @@ class TrainConfig:
     def from_dict(cls, d: dict, where: str = "train config") -> TrainConfig:
         """Inverse of :meth:`to_dict`; a dict that is not one raises ValueError naming ``where``."""
         try:
-            d = dict(d)
+            d = {"sensor": LEGACY_SENSOR} | dict(d)  # stored before the depth regime existed
             d["ppo"] = PPOConfig(**d["ppo"])
             d["agent"] = CsoAgentConfig.from_dict(d["agent"])
             return cls(**d)

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..exploration.env import REGIMES
+from ..exploration.config import DEFAULT_SENSOR, check_sensor
 from ..exploration.scenes import SPLIT_COUNTS
 from ..parallel import check_backend
 
@@ -38,7 +38,7 @@ class EvaluationConfig:
     """only the first N scenes of the split (1 to its size; None: all)"""
     maps: tuple[str, ...] = ()
     """extra map files (ROS YAML or image)"""
-    sensor: str = "depth"
+    sensor: str = DEFAULT_SENSOR
     """the regime: lidar (the CSO paper's real robot, a 360-degree YDLIDAR X2L) or depth (a
     stand-in for the paper's simulated experiments: a 67.9-degree, 3 m depth fan)"""
     episodes: int = 3
@@ -86,10 +86,7 @@ class EvaluationConfig:
                     f"EvaluationConfig.scenes must be between 1 and {size} (the {self.split} "
                     f"split's size), got {self.scenes}"
                 )
-        if self.sensor not in REGIMES:
-            raise ValueError(
-                f"EvaluationConfig.sensor must be one of {', '.join(REGIMES)}, got {self.sensor!r}"
-            )
+        check_sensor(self.sensor, "EvaluationConfig.sensor")
         goal = self.coverage_goal
         if goal is not None and not 0.0 < goal <= 1.0:
             raise ValueError(f"EvaluationConfig.coverage_goal must be in (0, 1], got {goal}")

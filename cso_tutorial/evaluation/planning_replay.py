@@ -35,7 +35,8 @@ from pathlib import Path
 import numpy as np
 
 from ..exploration import ExplorationEnv, make_config, make_policy
-from ..exploration.env import REGIMES, start_pose
+from ..exploration.config import DEFAULT_SENSOR, check_sensor
+from ..exploration.env import start_pose
 from ..exploration.policies import GlobalPolicy, check_policy_name, policy_names
 from .paper import PAPER_ROW, PAPER_TABLE1
 
@@ -104,7 +105,7 @@ def _plan(scene):
 def record_states(
     scenes: Iterable,
     policy: str = "greedy-info",
-    sensor: str = "depth",
+    sensor: str = DEFAULT_SENSOR,
     max_decisions: int | None = None,
     max_steps: int | None = None,
     seed: int = 0,
@@ -128,8 +129,7 @@ def record_states(
         ValueError: unknown policy or regime, a privileged driver, or a bad ``max_decisions``.
     """
     check_policy_name(policy)
-    if sensor not in REGIMES:
-        raise ValueError(f"sensor must be one of {', '.join(REGIMES)}, got {sensor!r}")
+    check_sensor(sensor)
     if max_decisions is not None and (
         isinstance(max_decisions, bool) or not isinstance(max_decisions, int) or max_decisions < 1
     ):
@@ -427,7 +427,7 @@ def _fmt(x: float, digits: int = 2) -> str:
     return "" if not np.isfinite(x) else f"{x:.{digits}f}"
 
 
-def planning_table(times: ReplayTimes, sensor: str = "depth", scenes: str = "") -> str:
+def planning_table(times: ReplayTimes, sensor: str = DEFAULT_SENSOR, scenes: str = "") -> str:
     """The markdown table: the paper's figure beside ours, then the ordering agreement."""
     state = _state_mean_ms(times)
     n = max((r.n_states for r in times.rows), default=0)

@@ -72,7 +72,8 @@ import numpy as np
 from cso_tutorial import __version__
 
 from ..exploration import make_config, make_policy, run_episode
-from ..exploration.env import REGIMES, ExplorationEnv, start_pose
+from ..exploration.config import DEFAULT_SENSOR, check_sensor
+from ..exploration.env import ExplorationEnv, start_pose
 from ..exploration.policies import check_policy_name
 from ..files import atomic_open, atomic_write_text, folder_lock
 from ..parallel import Executor, check_backend
@@ -205,7 +206,7 @@ class Task:
     plan_seed: int | None = None
     max_steps: int | None = None
     map_id: str = GENERATED_MAP_ID
-    sensor: str = "lidar"
+    sensor: str = DEFAULT_SENSOR
     coverage_goal: float | None = None
 
     @property
@@ -227,7 +228,7 @@ def make_tasks(
     maps: Sequence[str | Path] = (),
     episodes: int = 1,
     max_steps: int | None = None,
-    sensor: str = "lidar",
+    sensor: str = DEFAULT_SENSOR,
     coverage_goal: float | None = None,
 ) -> list[Task]:
     """All (policy, scene, episode) tasks; validates names and maps first.
@@ -300,13 +301,6 @@ def make_tasks(
     for task in tasks:
         unique.setdefault(task.key, task)
     return list(unique.values())
-
-
-def check_sensor(sensor: str) -> str:
-    """``sensor`` if it names a regime, else a ValueError listing them."""
-    if sensor not in REGIMES:
-        raise ValueError(f"sensor must be one of {', '.join(REGIMES)}, got {sensor!r}")
-    return sensor
 
 
 def _check_count(name: str, value) -> int:

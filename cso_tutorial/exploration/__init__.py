@@ -6,12 +6,20 @@
     import cso_tutorial
     env = gym.make("cso_tutorial/Exploration-v0", category="small", map_seed=1)
 
-Two regimes (:data:`REGIMES`, ``make_config(sensor=...)``): ``"lidar"`` (the default; the CSO
-paper's real robot, a 360-degree YDLIDAR X2L) and ``"depth"`` (the paper's simulated
-experiments: the LIMO's depth camera as a 67.9-degree, 0.3 to 3.0 m fan).
+Two regimes (:data:`REGIMES`, ``make_config(sensor=...)``): ``"lidar"`` (the CSO paper's real
+robot, a 360-degree YDLIDAR X2L) and ``"depth"`` (the default, :data:`DEFAULT_SENSOR`; the
+paper's simulated experiments: the LIMO's depth camera as a 67.9-degree, 0.3 to 3.0 m fan).
 """
 
-from .config import REGIMES, STEP_BUDGET, STEP_BUDGETS, ExplorationConfig, make_config
+from .config import (
+    DEFAULT_SENSOR,
+    REGIMES,
+    STEP_BUDGET,
+    STEP_BUDGETS,
+    ExplorationConfig,
+    check_sensor,
+    make_config,
+)
 from .env import ExplorationEnv
 from .metrics import EpisodeResult, run_episode
 from .observation import F_MAX, N_MAX, P_MAX, XY_SCALE_M
@@ -32,11 +40,13 @@ from .starts import start_pose
 ENV_ID = "cso_tutorial/Exploration-v0"
 
 __all__ = [
+    "check_sensor",
     "ENV_ID",
     "F_MAX",
     "N_MAX",
     "P_MAX",
     "POLICIES",
+    "DEFAULT_SENSOR",
     "REGIMES",
     "STEP_BUDGET",
     "STEP_BUDGETS",

@@ -1,17 +1,19 @@
 """The exploration env's settings: :class:`ExplorationConfig`, the regimes and the step budgets.
 
 Two regimes (``ExplorationConfig.sensor``, :data:`REGIMES`): ``"lidar"``, the CSO paper's real
-robot (a 360-degree YDLIDAR X2L, 8 m; the default, and exactly the behaviour before the depth
-regime existed), and ``"depth"``, our stand-in for the paper's simulated experiments and the
-comparison regime. The paper's supplement does not name the sensor of its simulated runs; the
-methods it compares with (Active Neural SLAM, NeuralCoMapping) map from an egocentric depth
-camera, and the LIMO carries one: here its ORBBEC Dabai as a 67.9-degree, 0.3 to 3.0 m fan
-0.1 m ahead of the centre. With the narrow view the goal choice matters, and two behaviours are
-on in the depth regime only (each can be set by hand): a look-around at a reached goal whose
-frontier is still unknown, and a spin in place when no frontier is valid (e.g. a start facing a
-wall closer than 0.3 m); see :mod:`.drive`. In both regimes the local policy's ``robust_turns``
-are on (a robot wedged at a wall end turns the long way round, or one way until it can drive
-clear, instead of swinging back and forth on the spot). Budgets: :data:`STEP_BUDGETS`.
+robot (a 360-degree YDLIDAR X2L, 8 m; exactly the behaviour before the depth regime existed),
+and ``"depth"``, our stand-in for the paper's simulated experiments and the comparison regime:
+the default (:data:`DEFAULT_SENSOR`) of every config, trainer and command, the same everywhere,
+and checked in one place (:func:`check_sensor`). The paper's supplement does not name the sensor
+of its simulated runs; the methods it compares with (Active Neural SLAM, NeuralCoMapping) map
+from an egocentric depth camera, and the LIMO carries one: here its ORBBEC Dabai as a
+67.9-degree, 0.3 to 3.0 m fan 0.1 m ahead of the centre. With the narrow view the goal choice
+matters, and two behaviours are on in the depth regime only (each can be set by hand): a
+look-around at a reached goal whose frontier is still unknown, and a spin in place when no frontier
+is valid (e.g. a start facing a wall closer than 0.3 m); see :mod:`.drive`. In both regimes the
+local policy's ``robust_turns`` are on (a robot wedged at a wall end turns the long way round,
+or one way until it can drive clear, instead of swinging back and forth on the spot).
+Budgets: :data:`STEP_BUDGETS`.
 """
 
 from __future__ import annotations
@@ -33,6 +35,24 @@ REGIMES = {
     "name): egocentric depth, as Active Neural SLAM and NeuralCoMapping map, from the LIMO's "
     "ORBBEC Dabai as a 67.9-degree fan, 0.3 to 3.0 m",
 }
+#: The regime of every config, trainer, command and evaluation that is not given one: the
+#: comparison regime of the CSO paper's simulated experiments, that of the shipped checkpoints.
+DEFAULT_SENSOR = "depth"
+#: The regime of a stored run or result that records none: runs before the depth regime existed.
+LEGACY_SENSOR = "lidar"
+
+
+def check_sensor(sensor, name: str = "sensor") -> str:
+    """``sensor`` if it names a regime (:data:`REGIMES`); ``name`` names it in the error.
+
+    Raises:
+        ValueError: ``<name> must be one of lidar, depth, got ...``.
+    """
+    if not isinstance(sensor, str) or sensor not in REGIMES:
+        raise ValueError(f"{name} must be one of {', '.join(REGIMES)}, got {sensor!r}")
+    return sensor
+
+
 #: Local-step budget per episode when none is given, by regime and size category. The depth
 #: budgets leave Greedy-Info at least 1.5 times the local steps it needed to reach 95 % on the
 #: validation split from 3 start poses per scene (at most 151, 501, 1238 and 2606 steps on
@@ -41,7 +61,7 @@ STEP_BUDGETS = {
     "lidar": {"small": 500, "middle": 1000, "large": 2000, "super-large": 3000},
     "depth": {"small": 500, "middle": 1000, "large": 2000, "super-large": 4000},
 }
-#: The lidar regime's budgets (the default regime).
+#: The lidar regime's budgets.
 STEP_BUDGET = STEP_BUDGETS["lidar"]
 
 
@@ -91,7 +111,7 @@ class ExplorationConfig:
     """
 
     robot: RobotSpec = LIMO
-    sensor: str = "lidar"
+    sensor: str = DEFAULT_SENSOR
     lidar: LidarSpec = YDLIDAR_X2L
     depth: LidarSpec = ORBBEC_DABAI
     lidar_noise: bool = False
@@ -119,10 +139,7 @@ class ExplorationConfig:
             raise ValueError(
                 f"ExplorationConfig.reward must be one of {', '.join(REWARDS)}, got {self.reward!r}"
             )
-        if self.sensor not in REGIMES:
-            raise ValueError(
-                f"ExplorationConfig.sensor must be one of {', '.join(REGIMES)}, got {self.sensor!r}"
-            )
+        check_sensor(self.sensor, "ExplorationConfig.sensor")
         positive = ("local_steps", "dt", "r_info_m", "replan_every", "min_frontier_cells")
         for name in positive:
             if not getattr(self, name) > 0:

@@ -10,7 +10,7 @@ This module is the gym shell, :class:`ExplorationEnv`: spaces, ``reset``, ``step
 observation and the info dict. What it runs lives next to it, one idea a module:
 
 * :mod:`.config`: :class:`ExplorationConfig`, the two regimes (:data:`REGIMES`: ``"lidar"``,
-  the CSO paper's real robot, the default; ``"depth"``, its simulated experiments) and the
+  the CSO paper's real robot; ``"depth"``, its simulated experiments, the default) and the
   step budgets (:data:`STEP_BUDGETS`);
 * :mod:`.starts`: start poses (:func:`start_pose`, a checked ``options["start"]``);
 * :mod:`.state`: the episode's state (:class:`~.state.EpisodeState`: the map, the local

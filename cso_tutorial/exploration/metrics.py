@@ -30,6 +30,7 @@ from enum import StrEnum
 
 import numpy as np
 
+from .config import DEFAULT_SENSOR
 from .env import ExplorationEnv
 from .policies import GlobalPolicy
 
@@ -94,7 +95,7 @@ class EpisodeResult:
     frames: list[dict] = field(default_factory=list)
     max_steps: int | None = None
     decision_step: np.ndarray | None = None
-    sensor: str = "lidar"
+    sensor: str = DEFAULT_SENSOR
     start: tuple[float, float, float] | None = None
 
     @property
