@@ -330,7 +330,7 @@ def test_replan_on_the_same_map_and_goal_keeps_the_field(monkeypatch):
     """FMM is a function of the map and the goal: a replan on an equal traversable map towards
     the same goal keeps the field (no FMM run); a changed map, a new goal or a field replaced
     from outside computes it again, and it equals a fresh policy's."""
-    from cso_tutorial.planning import local_policy as lp_module
+    from cso_tutorial.planning import local_field as lp_module  # where replan reads it
 
     calls = []
     real = lp_module.geodesic_distance
