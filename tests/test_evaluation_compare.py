@@ -4,6 +4,7 @@ checkers of notebooks 00 and 09."""
 from __future__ import annotations
 
 import csv
+import importlib
 import json
 
 import numpy as np
@@ -249,3 +250,17 @@ def test_checkers_accept_right_reject_wrong(checker, right, wrong):
     assert "not attempted yet" in checker(not_yet)
     with pytest.raises(AssertionError):
         checker(wrong)
+
+
+def test_the_policy_table_names_every_registered_policy_once():
+    from cso_tutorial.evaluation.catalog import KINDS, POLICY_TABLE
+    from cso_tutorial.exploration.policies import policy_names
+
+    names = [row.name for row in POLICY_TABLE]
+    assert sorted(names) == policy_names() and len(set(names)) == len(names)
+    assert {row.kind for row in POLICY_TABLE} <= set(KINDS)
+    for row in POLICY_TABLE:
+        module = importlib.import_module(row.module)  # where it lives, as the table says
+        if row.comparator:
+            assert module.TRAINING.kind.startswith(row.name)
+    assert [r.name for r in POLICY_TABLE if r.kind == "privileged"] == ["oracle"]

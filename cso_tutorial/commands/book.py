@@ -32,10 +32,11 @@ import os
 import re
 import shutil
 import sys
-from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 
 from ..files import ReplacedFolder, atomic_write_text, folder_lock
+from ..parallel import Executor
 from ..settings import data_dir, repo_root
 
 #: What the site needs beyond the course's own packages.
@@ -155,8 +156,6 @@ def _execute_one(source: str, target: str, timeout: int) -> str:
     from nbclient import NotebookClient
     from nbclient.exceptions import CellExecutionError
 
-    # Figures inline, as in Jupyter, whatever backend the caller's shell sets (CI sets Agg).
-    os.environ["MPLBACKEND"] = "module://matplotlib_inline.backend_inline"
     nb = nbformat.read(source, as_version=4)
     client = NotebookClient(
         nb,
@@ -164,12 +163,39 @@ def _execute_one(source: str, target: str, timeout: int) -> str:
         kernel_name="python3",
         resources={"metadata": {"path": str(Path(source).parent)}},
     )
+    # Figures inline, as in Jupyter, whatever backend the caller's shell sets (CI sets Agg): the
+    # kernel inherits this process's environment, which is restored after.
+    backend = os.environ.get("MPLBACKEND")
+    os.environ["MPLBACKEND"] = "module://matplotlib_inline.backend_inline"
     try:
         client.execute()
     except CellExecutionError as err:
         raise RuntimeError(f"{Path(source).name}: a cell raised:\n{err}") from None
+    finally:
+        if backend is None:
+            os.environ.pop("MPLBACKEND", None)
+        else:
+            os.environ["MPLBACKEND"] = backend
     atomic_write_text(Path(target), nbformat.writes(nb))
     return target
+
+
+@dataclass(frozen=True)
+class NotebookJob:
+    """One notebook to execute in a worker: its path, its executed copy's, the cell timeout."""
+
+    source: str
+    target: str
+    timeout: int
+
+
+def _execute_job(job: NotebookJob) -> tuple[str, str | None]:
+    """``(source, None)`` once the notebook ran into its copy, or ``(source, the error)``."""
+    try:
+        _execute_one(job.source, job.target, job.timeout)
+    except RuntimeError as err:
+        return job.source, str(err)
+    return job.source, None
 
 
 def execute_all(
@@ -188,19 +214,19 @@ def execute_all(
             todo.append((source, target, stamp, key))
         else:
             print(f"book: {source.name} unchanged, reusing its executed copy")
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        futures = {
-            pool.submit(_execute_one, str(s), str(t), timeout): (s, t, stamp, key)
-            for s, t, stamp, key in todo
-        }
-        for future, (source, _, stamp, key) in futures.items():
-            try:
-                future.result()
-            except RuntimeError as err:
-                print(f"error: {err}", file=sys.stderr)
-                raise ValueError(f"{source.name} does not run; the site is not built") from None
-            atomic_write_text(stamp, key)
-            print(f"book: executed {source.name}")
+    stamps = {str(source): (stamp, key) for source, _, stamp, key in todo}
+    notebook_jobs = [NotebookJob(str(s), str(t), timeout) for s, t, _, _ in todo]
+    failed = []
+    for source, error in Executor(workers=jobs).imap_unordered(_execute_job, notebook_jobs):
+        if error is not None:
+            print(f"error: {error}", file=sys.stderr)
+            failed.append(Path(source).name)
+            continue
+        stamp, key = stamps[source]
+        atomic_write_text(stamp, key)
+        print(f"book: executed {Path(source).name}")
+    if failed:
+        raise ValueError(f"{', '.join(sorted(failed))} does not run; the site is not built")
     return targets
 
 
@@ -408,6 +434,10 @@ extensions = [
     "sphinx-mathjax-offline",
     "cso_tutorial.commands.book_sphinx",
 ]
+# A module's source page links each definition back to where the module itself documents it;
+# following a name re-exported by a facade (navigation/envs.py, exploration/env.py) would give
+# the definitions of the real module the facade's anchors, which do not exist.
+viewcode_follow_imported_members = False
 nb_execution_mode = "off"
 nb_render_markdown_format = "myst"
 myst_enable_extensions = ["dollarmath", "amsmath", "colon_fence"]

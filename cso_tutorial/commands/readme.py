@@ -17,25 +17,15 @@ import argparse
 import re
 from pathlib import Path
 
+from ..evaluation.catalog import POLICY_TABLE
 from ..files import atomic_write_text
 from ..settings import data_dir, repo_root
 
 BLOCK = re.compile(
     r"(<!-- generated: (?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- end: (?P=name) -->)", re.S
 )
-#: Display names of the registry names.
-POLICY_NAMES = {
-    "cso": "CSO (shipped checkpoint)",
-    "greedy-dist": "Greedy-Dist",
-    "greedy-info": "Greedy-Info",
-    "random": "Random (valid frontier)",
-    "frontier-cost": "Frontier cost (explore_lite)",
-    "ans": "ANS (Active Neural SLAM's global policy)",
-    "neural-comapping": "NeuralCoMapping (single robot)",
-    "ariadne": "ARiADNE",
-    "rrt-info": "RRT-Info (UPEN's RRT, scored by information gain)",
-    "oracle": "Oracle (privileged: reads the ground truth)",
-}
+#: Display names of the registry names (the one policy table's titles).
+POLICY_NAMES = {row.name: row.title for row in POLICY_TABLE}
 
 
 def _fmt(value, digits: int) -> str:

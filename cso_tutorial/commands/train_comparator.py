@@ -18,16 +18,14 @@ import importlib
 import math
 from pathlib import Path
 
+from ..evaluation import catalog
 from ..exploration.config import DEFAULT_SENSOR, REGIMES, check_sensor
 from ..files import check_output_dir, folder_lock
 from .provenance import canonical_argv, command_line
 
-#: name -> (module, train function); the module also has ``default_ppo`` and ``KIND``.
-COMPARATORS: dict[str, tuple[str, str]] = {
-    "neural-comapping": ("cso_tutorial.cso.neural_comapping", "train_neural_comapping"),
-    "ans": ("cso_tutorial.cso.ans", "train_ans"),
-    "ariadne": ("cso_tutorial.cso.ariadne", "train_ariadne"),
-}
+#: name -> module of the learned comparators (the one policy table's); each module declares its
+#: training, ``TRAINING`` (its ``train_<name>`` function, ``default_ppo`` and ``kind``).
+COMPARATORS: dict[str, str] = dict(catalog.COMPARATORS)
 #: Training episodes when ``--episodes`` is not given (the comparators' TRAIN_HINT runs).
 DEFAULT_EPISODES = 400
 #: Files whose presence means ``--out`` already holds a run (as ``train_comparator`` checks).
@@ -71,9 +69,9 @@ def recorded_command(args: argparse.Namespace) -> str:
 
 def train_comparator_command(args: argparse.Namespace) -> int:
     check_args(args)
-    module_name, function = COMPARATORS[args.name]
-    module = importlib.import_module(module_name)
-    ppo = module.default_ppo()
+    module = importlib.import_module(COMPARATORS[args.name])
+    train = getattr(module, module.TRAINING.function)
+    ppo = module.TRAINING.default_ppo()
     if args.learning_rate is not None:
         ppo = dataclasses.replace(ppo, learning_rate=float(args.learning_rate))
     # Record the learning rate that is used, so the command line says it whatever the default.
@@ -89,7 +87,7 @@ def train_comparator_command(args: argparse.Namespace) -> int:
     check_output_dir(out, "--out")
     command = args.command or recorded_command(args)
     with folder_lock(out, "train-comparator"):  # a second run into the folder is refused
-        result = getattr(module, function)(
+        result = train(
             args.episodes,
             args.seed,
             out,

@@ -22,6 +22,7 @@ on from the next.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -49,28 +50,51 @@ def _agent(agent_config: dict, state: dict) -> CsoAgent:
     return agent.eval()
 
 
-def _label_one(job: tuple) -> dict[str, torch.Tensor]:
+@dataclass(frozen=True)
+class LabelJob:
+    """One DAgger episode for a worker: the learner drives, ``expert`` labels every state."""
+
+    agent_config: dict
+    state: dict
+    expert: str
+    scene: Scene
+    reset_seed: int
+    sample_seed: int
+    sensor: str
+    max_steps: int | None
+    beta: float
+
+
+@dataclass(frozen=True)
+class ScoreJob:
+    """One validation episode of the deterministic learner for a worker."""
+
+    agent_config: dict
+    state: dict
+    scene: Scene
+    sensor: str
+
+
+def _label_one(job: LabelJob) -> dict[str, torch.Tensor]:
     """One labelled episode (runs in a worker)."""
-    agent_config, state, expert, scene, reset_seed, sample_seed, sensor, max_steps, beta = job
     from ..exploration.policies import make_policy
 
     torch.set_num_threads(1)
-    env = _env(sensor, max_steps, True)
-    agent = _agent(agent_config, state)
-    gen = torch.Generator().manual_seed(sample_seed)
-    return collect_dagger(
-        env, agent, make_policy(expert), [(scene.floorplan(), reset_seed)], beta, gen
-    )
+    env = _env(job.sensor, job.max_steps, True)
+    agent = _agent(job.agent_config, job.state)
+    gen = torch.Generator().manual_seed(job.sample_seed)
+    episodes = [(job.scene.floorplan(), job.reset_seed)]
+    return collect_dagger(env, agent, make_policy(job.expert), episodes, job.beta, gen)
 
 
-def _score_one(job: tuple) -> dict:
+def _score_one(job: ScoreJob) -> dict:
     """One validation episode of the deterministic learner (runs in a worker)."""
     from ..exploration.metrics import run_episode
     from ..exploration.policies import GlobalPolicy
 
-    agent_config, state, scene, sensor = job
+    scene, sensor = job.scene, job.sensor
     torch.set_num_threads(1)
-    agent = _agent(agent_config, state)
+    agent = _agent(job.agent_config, job.state)
 
     class _Greedy(GlobalPolicy):
         def select(self, obs, info):
@@ -110,7 +134,7 @@ def label_episodes(
     cfg = agent.config.to_dict()
     state = {k: v.detach().clone() for k, v in agent.state_dict().items()}
     jobs = [
-        (cfg, state, expert, scene, reset_seed, sample_seed, sensor, max_local_steps, beta)
+        LabelJob(cfg, state, expert, scene, reset_seed, sample_seed, sensor, max_local_steps, beta)
         for scene, reset_seed, sample_seed in episodes
     ]
     parts = map_in_order(_label_one, jobs, workers)
@@ -128,7 +152,7 @@ def validate_steps(
     env's step budget; an episode short of 95 % counts its local steps), and the rows."""
     cfg = agent.config.to_dict()
     state = {k: v.detach().clone() for k, v in agent.state_dict().items()}
-    rows = map_in_order(_score_one, [(cfg, state, s, sensor) for s in val_scenes], workers)
+    rows = map_in_order(_score_one, [ScoreJob(cfg, state, s, sensor) for s in val_scenes], workers)
     values = [r["steps_to_95"] if r["steps_to_95"] is not None else r["steps"] for r in rows]
     return float(np.mean(values)), rows
 

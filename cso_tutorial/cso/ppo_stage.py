@@ -4,6 +4,8 @@ epochs beside the next episodes), update, validate and keep the best weights, ch
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import torch
 
@@ -91,17 +93,29 @@ def _training_episode(config: TrainConfig, agent: CsoAgent, env, episode: int):
 _FORKED: dict = {}
 
 
-def _pool_job(job: tuple):
-    """A rollout worker's job: ``("episode", config, actor state, k)``, training episode ``k``
-    (the agent rebuilt from its state, the worker's env); or ``("critic",)``, the pending
-    critic epochs on the inherited run (:func:`_run_critic`)."""
+@dataclass(frozen=True)
+class EpisodeJob:
+    """Training episode ``episode`` for a rollout worker: the agent rebuilt from its state."""
+
+    config: TrainConfig
+    agent_state: dict
+    episode: int
+
+
+@dataclass(frozen=True)
+class CriticJob:
+    """The pending critic epochs, on the run the forked worker inherited (:data:`_FORKED`)."""
+
+
+def _pool_job(job: EpisodeJob | CriticJob):
+    """A rollout worker's job: an episode (in the worker's env), or the critic's epochs
+    (:func:`_run_critic`)."""
     torch.set_num_threads(1)
-    if job[0] == "critic":
+    if isinstance(job, CriticJob):
         return _run_critic(_FORKED["run"], _FORKED["critic"])
-    _, config, agent_state, episode = job
-    agent = CsoAgent(config.agent)
-    agent.load_state_dict(agent_state)
-    return _training_episode(config, agent, _rollout_env(config), episode)
+    agent = CsoAgent(job.config.agent)
+    agent.load_state_dict(job.agent_state)
+    return _training_episode(job.config, agent, _rollout_env(job.config), job.episode)
 
 
 def _run_critic(run: TrainRun, critic: CriticUpdate) -> tuple[dict, list[dict], dict]:
@@ -142,8 +156,8 @@ def collect_rollouts(
         # the other finishes a large one. The results come back in episode order.
         rank = {c: k for k, c in enumerate(SIZE_CATEGORIES)}  # smallest first
         order = sorted(episodes, key=lambda e: -rank[scene_for_episode(config, e).category])
-        jobs = [("critic",)] if critic is not None else []
-        jobs += [("episode", config, state, e) for e in order]
+        jobs = [CriticJob()] if critic is not None else []
+        jobs += [EpisodeJob(config, state, e) for e in order]
         _FORKED.update(run=run, critic=critic)
         try:
             out = Executor(workers=config.workers, start_method="fork").map(_pool_job, jobs)

@@ -22,6 +22,8 @@ weights before the search included.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import torch
 
@@ -63,15 +65,26 @@ def model_steps_to(
     return int(info["steps"]), False, decisions
 
 
-def _run_candidate(job: tuple) -> tuple[int, int]:
-    agent_config, state, weights, scene, reset_seed, sensor = job
+@dataclass(frozen=True)
+class CandidateJob:
+    """One episode of one candidate weight pair, in the decision-level model, for a worker."""
+
+    agent_config: dict
+    state: dict
+    weights: tuple[float, float]
+    scene: Scene
+    reset_seed: int
+    sensor: str
+
+
+def _run_candidate(job: CandidateJob) -> tuple[int, int]:
     torch.set_num_threads(1)
-    agent = CsoAgent(CsoAgentConfig.from_dict(agent_config))
-    agent.load_state_dict(state)
+    agent = CsoAgent(CsoAgentConfig.from_dict(job.agent_config))
+    agent.load_state_dict(job.state)
     with torch.no_grad():
-        agent.actor.prior_weights.copy_(torch.as_tensor(weights, dtype=torch.float32))
+        agent.actor.prior_weights.copy_(torch.as_tensor(job.weights, dtype=torch.float32))
     steps, _, decisions = model_steps_to(
-        agent.eval(), model_env(sensor), scene.floorplan(), reset_seed
+        agent.eval(), model_env(job.sensor), job.scene.floorplan(), job.reset_seed
     )
     return steps, decisions
 
@@ -88,7 +101,7 @@ def score_weights(
     cfg = agent.config.to_dict()
     state = {k: v.detach().clone() for k, v in agent.state_dict().items()}
     jobs = [
-        (cfg, state, tuple(map(float, w)), scene, seed, sensor)
+        CandidateJob(cfg, state, tuple(map(float, w)), scene, seed, sensor)
         for w in candidates
         for scene, seed in episodes
     ]

@@ -7,6 +7,8 @@ policies not in it, such as Random, have no row there).
 
 from __future__ import annotations
 
+from .catalog import POLICY_TABLE
+
 #: The CSO paper's Table 1: planning time per decision, seconds.
 PAPER_TABLE1: dict[str, float] = {
     "Greedy": 0.015,
@@ -16,13 +18,6 @@ PAPER_TABLE1: dict[str, float] = {
     "NeuralCoMapping": 0.019,
     "CSO": 0.024,
 }
-#: Our policy -> the paper's row it stands for (the rest are extra rows of ours).
-PAPER_ROW: dict[str, str] = {
-    "greedy-dist": "Greedy",
-    "greedy-info": "Greedy",
-    "ans": "ANS",
-    "rrt-info": "UPEN (RRT)",
-    "ariadne": "ARiADNE",
-    "neural-comapping": "NeuralCoMapping",
-    "cso": "CSO",
-}
+#: Our policy -> the paper's row it stands for (the rest are extra rows of ours), in the order of
+#: the one policy table (:mod:`.catalog`).
+PAPER_ROW: dict[str, str] = {row.name: row.paper_row for row in POLICY_TABLE if row.paper_row}

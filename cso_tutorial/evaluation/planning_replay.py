@@ -38,6 +38,7 @@ from ..exploration import ExplorationEnv, make_config, make_policy
 from ..exploration.config import DEFAULT_SENSOR, check_sensor
 from ..exploration.env import start_pose
 from ..exploration.policies import GlobalPolicy, check_policy_name, policy_names
+from .catalog import COMPARATORS
 from .paper import PAPER_ROW, PAPER_TABLE1
 
 #: Policies that cannot be replayed, and why.
@@ -160,7 +161,7 @@ def record_states(
 # Untrained fallbacks: a fresh network of the default architecture, saved where the policy loads
 
 
-def _fresh_comparator(module_name: str, agent_factory: str) -> Callable[[Path], None]:
+def _fresh_comparator(module_name: str) -> Callable[[Path], None]:
     def write(folder: Path) -> None:
         import importlib
 
@@ -168,15 +169,10 @@ def _fresh_comparator(module_name: str, agent_factory: str) -> Callable[[Path], 
 
         from ..cso.comparators import save_comparator
 
-        module = importlib.import_module(module_name)
+        training = importlib.import_module(module_name).TRAINING
         torch.manual_seed(0)
-        config = getattr(module, agent_factory)()
-        agent_cls = {
-            "neural-comapping": "NeuralCoMappingAgent",
-            "ans": "AnsAgent",
-            "ariadne": "AriadneAgent",
-        }[module.NAME]
-        save_comparator(folder, getattr(module, agent_cls)(config), module.KIND)
+        config = training.default_agent()
+        save_comparator(folder, training.agent_cls(config), training.kind)
 
     return write
 
@@ -194,9 +190,7 @@ def _fresh_cso(folder: Path) -> None:
 
 #: name -> writes a checkpoint of freshly initialised weights of the default architecture.
 FRESH_CHECKPOINT: dict[str, Callable[[Path], None]] = {
-    "neural-comapping": _fresh_comparator("cso_tutorial.cso.neural_comapping", "default_agent"),
-    "ans": _fresh_comparator("cso_tutorial.cso.ans", "default_agent"),
-    "ariadne": _fresh_comparator("cso_tutorial.cso.ariadne", "AriadneAgentConfig"),
+    **{name: _fresh_comparator(module) for name, module in COMPARATORS.items()},
     "cso": _fresh_cso,
 }
 

@@ -3,8 +3,9 @@ regime and its one coverage goal.
 
 A results folder holds ``episodes.csv`` (one row per finished task, :data:`EPISODE_COLUMNS`) and
 ``curves.csv`` (:data:`CURVE_COLUMNS`). Folders of the older layout (rows keyed
-``<policy>__<scene>__<seed>`` only, no ``key`` column) can still be read by :mod:`.report`, but
-not resumed into: :func:`check_results_folder` refuses them with a clear error.
+``<policy>__<scene>__<seed>`` only, no ``key`` column) can still be read by
+:mod:`~cso_tutorial.evaluation.report`, but not resumed into: :func:`check_results_folder`
+refuses them with a clear error.
 """
 
 from __future__ import annotations

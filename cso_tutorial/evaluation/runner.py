@@ -21,7 +21,8 @@ origin, start, circles; :func:`map_id`), so two maps with the same file name in 
 folders never share rows or files, and an edited map runs again. ``<budget>`` is ``--max-steps``,
 or ``default`` for the env's budget by size category. Result folders of the older layout
 (rows keyed ``<policy>__<scene>__<seed>`` only, no ``key`` column) can still be read by
-:mod:`.report`, but not resumed into: :func:`run_tasks` refuses them with a clear error.
+:mod:`~cso_tutorial.evaluation.report`, but not resumed into: :func:`run_tasks` refuses them
+with a clear error.
 
 Start poses: the episode index ``k`` (the ``seed`` column, also the env's and the policy's seed)
 picks the start, :func:`~cso_tutorial.exploration.env.start_pose`: ``k = 0`` is the plan's

@@ -10,9 +10,10 @@ from an egocentric depth camera, and the LIMO carries one: here its ORBBEC Dabai
 67.9-degree, 0.3 to 3.0 m fan 0.1 m ahead of the centre. With the narrow view the goal choice
 matters, and two behaviours are on in the depth regime only (each can be set by hand): a
 look-around at a reached goal whose frontier is still unknown, and a spin in place when no frontier
-is valid (e.g. a start facing a wall closer than 0.3 m); see :mod:`.drive`. In both regimes the
-local policy's ``robust_turns`` are on (a robot wedged at a wall end turns the long way round,
-or one way until it can drive clear, instead of swinging back and forth on the spot).
+is valid (e.g. a start facing a wall closer than 0.3 m); see
+:mod:`~cso_tutorial.exploration.drive`. In both regimes the local policy's ``robust_turns`` are
+on (a robot wedged at a wall end turns the long way round, or one way until it can drive clear,
+instead of swinging back and forth on the spot).
 Budgets: :data:`STEP_BUDGETS`.
 """
 

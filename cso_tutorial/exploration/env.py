@@ -9,9 +9,9 @@ valid-distance-range mask), a global policy picks a frontier, and the local poli
 This module is the gym shell, :class:`ExplorationEnv`: spaces, ``reset``, ``step``, the
 observation and the info dict. What it runs lives next to it, one idea a module:
 
-* :mod:`.config`: :class:`ExplorationConfig`, the two regimes (:data:`REGIMES`: ``"lidar"``,
-  the CSO paper's real robot; ``"depth"``, its simulated experiments, the default) and the
-  step budgets (:data:`STEP_BUDGETS`);
+* :mod:`~cso_tutorial.exploration.config`: :class:`ExplorationConfig`, the two regimes
+  (:data:`REGIMES`: ``"lidar"``, the CSO paper's real robot; ``"depth"``, its simulated
+  experiments, the default) and the step budgets (:data:`STEP_BUDGETS`);
 * :mod:`.starts`: start poses (:func:`start_pose`, a checked ``options["start"]``);
 * :mod:`.state`: the episode's state (:class:`~.state.EpisodeState`: the map, the local
   policy, the counters and the paths);
@@ -19,8 +19,9 @@ observation and the info dict. What it runs lives next to it, one idea a module:
   (drive, scan, map);
 * :mod:`.decision`: one global decision's state (:class:`Decision`: frontiers, distances,
   entropy, the valid-distance mask);
-* :mod:`.drive`: the global step (:class:`~.drive.Explorer`: the goal, ``K`` local steps, the
-  depth regime's look-around, the blacklist, the reward, the episode end; :class:`GoalStatus`);
+* :mod:`~cso_tutorial.exploration.drive`: the global step (:class:`~.drive.Explorer`: the
+  goal, ``K`` local steps, the depth regime's look-around, the blacklist, the reward, the
+  episode end; :class:`GoalStatus`);
 * :mod:`.outputs`: the observation, the info dict and the snapshot.
 
 The decision-level model (:mod:`.decision_model`) runs the same global step on a copy of the
