@@ -264,6 +264,62 @@ def set_progress(optimizer: torch.optim.Optimizer, config: PPOConfig, frac_left:
     return config.clip_coef * (frac_left if config.anneal_clip else 1.0)
 
 
+@dataclass
+class FlatRollout:
+    """A rollout flattened to ``(T * E, ...)`` samples, with its GAE advantages and returns."""
+
+    obs: Obs
+    actions: torch.Tensor
+    logprobs: torch.Tensor
+    advantages: torch.Tensor
+    returns: torch.Tensor
+    values: torch.Tensor
+
+    @property
+    def size(self) -> int:
+        return self.returns.shape[0]
+
+
+def flatten_rollout(
+    rollout: dict[str, Obs], next_value: torch.Tensor, config: PPOConfig
+) -> FlatRollout:
+    """GAE over a stacked rollout (:func:`compute_gae`), every field flattened to samples."""
+    advantages, returns = compute_gae(
+        rollout["rewards"],
+        rollout["values"],
+        rollout["dones"],
+        next_value,
+        rollout.get("discounts", config.gamma),
+        config.gae_lambda,
+    )
+    return FlatRollout(
+        obs=_flatten_obs(rollout["obs"]),
+        actions=rollout["actions"].reshape(-1, *rollout["actions"].shape[2:]),
+        logprobs=rollout["logprobs"].reshape(-1),
+        advantages=advantages.reshape(-1),
+        returns=returns.reshape(-1),
+        values=rollout["values"].reshape(-1),
+    )
+
+
+def epoch_minibatches(
+    batch_size: int,
+    minibatch_size: int,
+    sizes: torch.Tensor | None,
+    generator: torch.Generator | None,
+) -> list[torch.Tensor]:
+    """One epoch's minibatches (sample indices): a random permutation cut in order or, with
+    ``sizes``, the permutation stably sorted by size (ties stay shuffled), cut, and the chunks
+    shuffled."""
+    order = torch.randperm(batch_size, generator=generator)
+    minibatches = [order[i : i + minibatch_size] for i in range(0, batch_size, minibatch_size)]
+    if sizes is not None:
+        by_size = order[torch.argsort(sizes.reshape(-1)[order], stable=True)]
+        chunks = [by_size[i : i + minibatch_size] for i in range(0, batch_size, minibatch_size)]
+        minibatches = [chunks[int(k)] for k in torch.randperm(len(chunks), generator=generator)]
+    return minibatches
+
+
 def ppo_update(
     agent: nn.Module,
     optimizer: torch.optim.Optimizer,
@@ -302,106 +358,107 @@ def ppo_update(
     if defer_critic and not config.clip_grad_per_network:
         raise ValueError("ppo_update(defer_critic=True) needs PPOConfig.clip_grad_per_network")
     clip_coef = config.clip_coef if clip_coef is None else clip_coef
-    advantages, returns = compute_gae(
-        rollout["rewards"],
-        rollout["values"],
-        rollout["dones"],
-        next_value,
-        rollout.get("discounts", config.gamma),
-        config.gae_lambda,
-    )
-    b_obs = _flatten_obs(rollout["obs"])
-    b_actions = rollout["actions"].reshape(-1, *rollout["actions"].shape[2:])
-    b_logprobs = rollout["logprobs"].reshape(-1)
-    b_advantages = advantages.reshape(-1)
-    b_returns = returns.reshape(-1)
-    b_values = rollout["values"].reshape(-1)
-    batch_size = b_returns.shape[0]
-    minibatch_size = max(1, batch_size // config.num_minibatches)
-
+    batch = flatten_rollout(rollout, next_value, config)
+    minibatch_size = max(1, batch.size // config.num_minibatches)
+    sizes = rollout.get("sizes") if config.bucket_minibatches else None
+    # The frozen reference's logits do not change during the update: computed once, in
+    # minibatch-sized chunks of similar graphs, instead of once per minibatch and epoch.
+    with_ref = reference is not None and config.kl_ref_coef > 0
+    ref_logits = reference_logits(reference, batch.obs, minibatch_size, sizes) if with_ref else None
     clipfracs: list[float] = []
     stats: dict[str, float] = {}
     epoch = 0
-    sizes = rollout.get("sizes") if config.bucket_minibatches else None
-    with_ref = reference is not None and config.kl_ref_coef > 0
-    # The frozen reference's logits do not change during the update: computed once, in
-    # minibatch-sized chunks of similar graphs, instead of once per minibatch and epoch.
-    ref_logits = reference_logits(reference, b_obs, minibatch_size, sizes) if with_ref else None
     done_minibatches: list[torch.Tensor] = []  # in the order they were used (for the critic)
     lrs = [group["lr"] for group in optimizer.param_groups]
     for epoch in range(1, config.update_epochs + 1):  # noqa: B007 (reported below)
-        order = torch.randperm(batch_size, generator=generator)
-        minibatches = [order[i : i + minibatch_size] for i in range(0, batch_size, minibatch_size)]
-        if sizes is not None:  # shuffled, then stably sorted by size: ties stay shuffled
-            by_size = order[torch.argsort(sizes.reshape(-1)[order], stable=True)]
-            chunks = [by_size[i : i + minibatch_size] for i in range(0, batch_size, minibatch_size)]
-            minibatches = [chunks[int(k)] for k in torch.randperm(len(chunks), generator=generator)]
-        for mb in minibatches:
+        for mb in epoch_minibatches(batch.size, minibatch_size, sizes, generator):
             done_minibatches.append(mb)
-            mb_obs = _index_obs(b_obs, mb)
-            if with_ref or defer_critic:  # one actor pass: surrogate, entropy and penalty
-                pi = agent.distribution(mb_obs)
-                new_logprob, entropy = pi.log_prob(b_actions[mb]), pi.entropy()
-                new_value = None if defer_critic else agent.get_value(mb_obs)
-            else:
-                _, new_logprob, entropy, new_value = agent.get_action_and_value(
-                    mb_obs, b_actions[mb]
-                )
-            log_ratio = new_logprob - b_logprobs[mb]
-            ratio = log_ratio.exp()
-            with torch.no_grad():
-                approx_kl = ((ratio - 1) - log_ratio).mean()
-                clipfracs.append(float(((ratio - 1.0).abs() > clip_coef).float().mean()))
-
-            mb_adv = b_advantages[mb]
-            if config.norm_adv and len(mb) > 1:
-                mb_adv = (mb_adv - mb_adv.mean()) / (mb_adv.std() + 1e-8)
-
-            # Clipped surrogate (as a loss to minimise: the max of the negated terms).
-            pg_loss1 = -mb_adv * ratio
-            pg_loss2 = -mb_adv * torch.clamp(ratio, 1 - clip_coef, 1 + clip_coef)
-            pg_loss = torch.max(pg_loss1, pg_loss2).mean()
-
-            entropy_loss = entropy.mean()
-            loss = pg_loss - config.ent_coef * entropy_loss
-            if not defer_critic:
-                v_loss = _value_loss(new_value, b_values[mb], b_returns[mb], config, clip_coef)
-                loss = loss + config.vf_coef * v_loss
-            kl_ref = None
-            if with_ref:
-                gap = (pi.logits - ref_logits[mb]).masked_fill(~pi.mask, 0.0)
-                kl_ref = (pi.probs * gap).sum(-1).mean()
-                loss = loss + config.kl_ref_coef * kl_ref
-
-            optimizer.zero_grad()
-            loss.backward()
-            if config.clip_grad_per_network:  # a value-loss spike cannot shrink the policy step
-                nn.utils.clip_grad_norm_(agent.actor.parameters(), config.max_grad_norm)
-                if not defer_critic:
-                    nn.utils.clip_grad_norm_(agent.critic.parameters(), config.max_grad_norm)
-            else:
-                nn.utils.clip_grad_norm_(agent.parameters(), config.max_grad_norm)
-            optimizer.step()
-            stats = {
-                "policy_loss": pg_loss.item(),
-                "entropy": entropy_loss.item(),
-                "approx_kl": approx_kl.item(),
-            }
-            if not defer_critic:
-                stats["value_loss"] = v_loss.item()
-            if kl_ref is not None:
-                stats["kl_ref"] = kl_ref.item()
+            loss, terms, clipfrac = minibatch_loss(
+                agent, batch, mb, config, clip_coef, ref_logits, defer_critic
+            )
+            clipfracs.append(clipfrac)
+            step_optimizer(agent, optimizer, loss, config, defer_critic)
+            stats = {name: term.item() for name, term in terms.items()}
         if config.target_kl is not None and stats["approx_kl"] > config.target_kl:
             break
 
     stats["clipfrac"] = float(np.mean(clipfracs))
-    stats["explained_variance"] = explained_variance(b_values, b_returns)
+    stats["explained_variance"] = explained_variance(batch.values, batch.returns)
     stats["epochs"] = float(epoch)
     if defer_critic:
         return stats, CriticUpdate(
-            b_obs, b_values, b_returns, done_minibatches, clip_coef, config, lrs
+            batch.obs, batch.values, batch.returns, done_minibatches, clip_coef, config, lrs
         )
     return stats
+
+
+def minibatch_loss(
+    agent: nn.Module,
+    batch: FlatRollout,
+    mb: torch.Tensor,
+    config: PPOConfig,
+    clip_coef: float,
+    ref_logits: torch.Tensor | None,
+    defer_critic: bool,
+) -> tuple[torch.Tensor, dict[str, torch.Tensor], float]:
+    """The PPO loss of minibatch ``mb``: clipped surrogate, entropy bonus, value loss (unless
+    ``defer_critic``) and the KL penalty (with ``ref_logits``); returns the loss, its terms
+    (``policy_loss, entropy, approx_kl[, value_loss][, kl_ref]``) and the clip fraction."""
+    mb_obs = _index_obs(batch.obs, mb)
+    if ref_logits is not None or defer_critic:  # one actor pass: surrogate, entropy and penalty
+        pi = agent.distribution(mb_obs)
+        new_logprob, entropy = pi.log_prob(batch.actions[mb]), pi.entropy()
+        new_value = None if defer_critic else agent.get_value(mb_obs)
+    else:
+        _, new_logprob, entropy, new_value = agent.get_action_and_value(mb_obs, batch.actions[mb])
+    log_ratio = new_logprob - batch.logprobs[mb]
+    ratio = log_ratio.exp()
+    with torch.no_grad():
+        approx_kl = ((ratio - 1) - log_ratio).mean()
+        clipfrac = float(((ratio - 1.0).abs() > clip_coef).float().mean())
+
+    mb_adv = batch.advantages[mb]
+    if config.norm_adv and len(mb) > 1:
+        mb_adv = (mb_adv - mb_adv.mean()) / (mb_adv.std() + 1e-8)
+
+    # Clipped surrogate (as a loss to minimise: the max of the negated terms).
+    pg_loss1 = -mb_adv * ratio
+    pg_loss2 = -mb_adv * torch.clamp(ratio, 1 - clip_coef, 1 + clip_coef)
+    pg_loss = torch.max(pg_loss1, pg_loss2).mean()
+
+    entropy_loss = entropy.mean()
+    loss = pg_loss - config.ent_coef * entropy_loss
+    terms = {"policy_loss": pg_loss, "entropy": entropy_loss, "approx_kl": approx_kl}
+    if not defer_critic:
+        v_loss = _value_loss(new_value, batch.values[mb], batch.returns[mb], config, clip_coef)
+        loss = loss + config.vf_coef * v_loss
+        terms["value_loss"] = v_loss
+    if ref_logits is not None:
+        gap = (pi.logits - ref_logits[mb]).masked_fill(~pi.mask, 0.0)
+        kl_ref = (pi.probs * gap).sum(-1).mean()
+        loss = loss + config.kl_ref_coef * kl_ref
+        terms["kl_ref"] = kl_ref
+    return loss, terms, clipfrac
+
+
+def step_optimizer(
+    agent: nn.Module,
+    optimizer: torch.optim.Optimizer,
+    loss: torch.Tensor,
+    config: PPOConfig,
+    defer_critic: bool,
+) -> None:
+    """Backpropagate ``loss``, clip the gradient norms (per network or globally; the critic's
+    not at all with ``defer_critic``) and step the optimiser."""
+    optimizer.zero_grad()
+    loss.backward()
+    if config.clip_grad_per_network:  # a value-loss spike cannot shrink the policy step
+        nn.utils.clip_grad_norm_(agent.actor.parameters(), config.max_grad_norm)
+        if not defer_critic:
+            nn.utils.clip_grad_norm_(agent.critic.parameters(), config.max_grad_norm)
+    else:
+        nn.utils.clip_grad_norm_(agent.parameters(), config.max_grad_norm)
+    optimizer.step()
 
 
 def _value_loss(

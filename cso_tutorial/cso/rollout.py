@@ -117,10 +117,7 @@ def run_episode(
     total, steps, first, bootstrap = 0.0, 0, len(buffer), None
     while np.asarray(obs["action_mask"]).any():
         tobs = adapter.observe(obs, info)
-        with torch.no_grad():
-            dist = agent.distribution(tobs)
-            action = dist.sample(gen)
-            logprob = dist.log_prob(action)
+        action, logprob = sample_action(agent, tobs, gen)
         obs, reward, terminated, truncated, info = env.step(adapter.env_action(action, info))
         total += reward
         steps += 1
@@ -128,21 +125,9 @@ def run_episode(
         discount = decision_discount(gamma, gamma_per_local_step, info)
         ended = terminated or truncated or not np.asarray(obs["action_mask"]).any()
         if truncated and not terminated:  # out of budget, not finished: bootstrap
-            last = adapter.final_obs(obs, info)
-            if value:
-                with torch.no_grad():
-                    r += discount * float(agent.get_value(last)[0])
-            else:
-                bootstrap = (r, discount, _critic_view(last, adapter.value_keys))
-        buffer.add(
-            tobs,
-            action,
-            logprob,
-            torch.tensor([r]),
-            torch.tensor([float(ended)]),
-            torch.zeros(1),  # valued below, in one batch
-            None if gamma_per_local_step is None else torch.tensor([discount]),
-        )
+            r, bootstrap = truncation_bootstrap(agent, adapter, obs, info, r, discount, value)
+        per_step = gamma_per_local_step is not None
+        store_transition(buffer, tobs, action, logprob, r, ended, discount if per_step else None)
         if ended:
             break
     row = {
@@ -156,6 +141,45 @@ def run_episode(
     else:
         row["bootstrap"] = bootstrap
     return row
+
+
+def sample_action(agent, tobs: Obs, gen: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(action, log_prob)`` sampled from the agent's policy, without gradients."""
+    with torch.no_grad():
+        dist = agent.distribution(tobs)
+        action = dist.sample(gen)
+        logprob = dist.log_prob(action)
+    return action, logprob
+
+
+def truncation_bootstrap(
+    agent, adapter: EpisodeAdapter, obs, info, r: float, discount: float, value: bool
+) -> tuple[float, tuple | None]:
+    """The last reward ``r`` of a truncated episode and the deferred bootstrap: with ``value``
+    ``(r + discount * V(final state), None)``, else ``(r, (r, discount, the critic's view of the
+    final state))`` for :func:`value_episode`."""
+    last = adapter.final_obs(obs, info)
+    if value:
+        with torch.no_grad():
+            r += discount * float(agent.get_value(last)[0])
+        return r, None
+    return r, (r, discount, _critic_view(last, adapter.value_keys))
+
+
+def store_transition(
+    buffer: RolloutBuffer, tobs: Obs, action, logprob, r: float, ended: bool, discount
+) -> None:
+    """Append one decision (a batch of one) with value 0 (valued later, in one batch); its own
+    ``discount`` when not None."""
+    buffer.add(
+        tobs,
+        action,
+        logprob,
+        torch.tensor([r]),
+        torch.tensor([float(ended)]),
+        torch.zeros(1),
+        None if discount is None else torch.tensor([discount]),
+    )
 
 
 def _critic_view(obs: Obs, keys: tuple[str, ...]) -> dict[str, torch.Tensor]:

@@ -87,6 +87,7 @@ from .run_state import (
     RESUME_KEYS,
     TRAIN_LOG,
     UPDATE_COLUMNS,
+    TrainRun,
     append_csv,
     has_checkpoint,
     maybe_resume,
@@ -149,9 +150,10 @@ def train(
 ) -> Path:
     """Run (or resume) a training run into ``out``; returns the folder.
 
-    The steps: check the folder (:func:`prepare_run`), restore the run (:func:`maybe_resume`)
-    or start one (:func:`new_run`, then the initial validation and a first checkpoint), then per
-    update collect episodes (:func:`collect_rollouts`), run PPO (:func:`update_policy`), validate
+    The steps (:func:`start_run`): check the folder (:func:`prepare_run`), restore the run
+    (:func:`maybe_resume`) or start one (:func:`new_run`, then the initial validation and a first
+    checkpoint); then per update (:func:`train_update`) collect episodes
+    (:func:`collect_rollouts`), run PPO (:func:`update_policy`), validate
     (:func:`validate_and_keep_best`), log, and checkpoint (:func:`save_latest`).
 
     Args:
@@ -172,10 +174,35 @@ def train(
 
     torch.set_num_threads(1)
     out = Path(out)
+    run, env, val_list = start_run(config, out, resume, progress, command or "")
+    config = run.config
+    t0 = time.perf_counter() - run.seconds
+    with tqdm(
+        total=config.episodes,
+        initial=run.update * config.episodes_per_update,
+        desc="train-cso",
+        unit="ep",
+        disable=not progress,
+        file=sys.stderr,
+    ) as bar:
+        pending = None  # (critic epochs, log row) of the last update, run beside the episodes
+        for update in range(run.update + 1, config.num_updates + 1):
+            pending = train_update(run, env, val_list, update, bar, pending, t0)
+    if not config.val_every:
+        save_checkpoint(out, run.agent, {**run.extra(), "update": config.num_updates})
+    return out
+
+
+def start_run(
+    config: TrainConfig, out: Path, resume: bool, progress: bool, command: str
+) -> tuple[TrainRun, object, list]:
+    """``(run, env, validation scenes)`` ready for the first update to come: the resumed run
+    (:func:`maybe_resume`), or a new one (:func:`new_run`, the stages before PPO, the initial
+    validation and the checkpoint of update 0); the KL penalty's reference loaded if asked."""
     resume = prepare_run(out, resume)
-    run = maybe_resume(config, out, resume, command or "")
+    run = maybe_resume(config, out, resume, command)
     if run is None:
-        run = new_run(config, out, command or "", progress)
+        run = new_run(config, out, command, progress)
         stages_before_ppo(run, progress)
     config = run.config
     cfg = env_config(
@@ -193,60 +220,60 @@ def train(
         if val_list:
             validate_initial(run, val_list)
         save_latest(run)  # update 0: from here on --resume always has a checkpoint
+    return run, env, val_list
+
+
+def train_update(
+    run: TrainRun, env, val_list: list, update: int, bar, pending: tuple | None, t0: float
+) -> tuple | None:
+    """Update ``update`` of the run: its episodes (beside the last update's critic epochs, if
+    ``pending``), PPO, validation, the log row and the checkpoint; returns what is pending now
+    (this update's critic epochs and log row, to run beside the next episodes), or None."""
+    config, out = run.config, run.out
     n_updates = config.num_updates
-    t0 = time.perf_counter() - run.seconds
-    with tqdm(
-        total=config.episodes,
-        initial=run.update * config.episodes_per_update,
-        desc="train-cso",
-        unit="ep",
-        disable=not progress,
-        file=sys.stderr,
-    ) as bar:
-        pending = None  # (critic epochs, log row) of the last update, run beside the episodes
-        for update in range(run.update + 1, n_updates + 1):
-            set_progress(run.optimizer, config.ppo, 1.0 - (update - 1) / n_updates)
-            buffer, rows, critic_stats = collect_rollouts(
-                run, env, update, bar, pending[0] if pending else None
-            )
-            if pending:
-                append_csv(out / TRAIN_LOG, UPDATE_COLUMNS, {**pending[1], **critic_stats})
-                pending = None
-            stats, critic = update_policy(run, buffer)
-            log = {
-                "update": update,
-                "episodes": rows[-1]["episode"] + 1,
-                "samples": len(buffer),
-                "mean_return": float(np.mean([r["return"] for r in rows])),
-                "mean_coverage": float(np.mean([r["coverage"] for r in rows])),
-                **stats,
-                "val_auc": "",
-                "val_steps_to_95": "",
-            }
-            validate = config.val_every and (update % config.val_every == 0 or update == n_updates)
-            save = update == 1 or update % config.checkpoint_every == 0 or update == n_updates
-            if critic is not None and (config.workers == 1 or validate or save):
-                log.update(run_critic_here(run, critic))  # checkpoints hold a whole update
-                critic = None
-            if validate:
-                score = validate_and_keep_best(run, val_list, update)
-                if config.val_metric == "steps_to_95":
-                    log["val_steps_to_95"] = -score
-                else:
-                    log["val_auc"] = score
-            log["seconds"] = time.perf_counter() - t0
-            if critic is None:
-                append_csv(out / TRAIN_LOG, UPDATE_COLUMNS, log)
-            else:  # written once its critic epochs have run, beside the next episodes
-                pending = (critic, log)
-            bar.set_postfix(
-                ret=f"{log['mean_return']:.2f}",
-                cov=f"{log['mean_coverage']:.2f}",
-                kl=f"{stats.get('approx_kl', float('nan')):.3f}",
-            )
-            run.update, run.seconds = update, log["seconds"]
-            if save:
-                save_latest(run)
-    if not config.val_every:
-        save_checkpoint(out, run.agent, {**run.extra(), "update": n_updates})
-    return out
+    set_progress(run.optimizer, config.ppo, 1.0 - (update - 1) / n_updates)
+    buffer, rows, critic_stats = collect_rollouts(
+        run, env, update, bar, pending[0] if pending else None
+    )
+    if pending:
+        append_csv(out / TRAIN_LOG, UPDATE_COLUMNS, {**pending[1], **critic_stats})
+    stats, critic = update_policy(run, buffer)
+    log = update_row(update, rows, len(buffer), stats)
+    validate = config.val_every and (update % config.val_every == 0 or update == n_updates)
+    save = update == 1 or update % config.checkpoint_every == 0 or update == n_updates
+    if critic is not None and (config.workers == 1 or validate or save):
+        log.update(run_critic_here(run, critic))  # checkpoints hold a whole update
+        critic = None
+    if validate:
+        score = validate_and_keep_best(run, val_list, update)
+        if config.val_metric == "steps_to_95":
+            log["val_steps_to_95"] = -score
+        else:
+            log["val_auc"] = score
+    log["seconds"] = time.perf_counter() - t0
+    if critic is None:
+        append_csv(out / TRAIN_LOG, UPDATE_COLUMNS, log)
+    bar.set_postfix(
+        ret=f"{log['mean_return']:.2f}",
+        cov=f"{log['mean_coverage']:.2f}",
+        kl=f"{stats.get('approx_kl', float('nan')):.3f}",
+    )
+    run.update, run.seconds = update, log["seconds"]
+    if save:
+        save_latest(run)
+    # written once its critic epochs have run, beside the next episodes
+    return None if critic is None else (critic, log)
+
+
+def update_row(update: int, rows: list[dict], samples: int, stats: dict) -> dict:
+    """The train log's row of an update (before its validation and wall time)."""
+    return {
+        "update": update,
+        "episodes": rows[-1]["episode"] + 1,
+        "samples": samples,
+        "mean_return": float(np.mean([r["return"] for r in rows])),
+        "mean_coverage": float(np.mean([r["coverage"] for r in rows])),
+        **stats,
+        "val_auc": "",
+        "val_steps_to_95": "",
+    }
