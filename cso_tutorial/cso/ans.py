@@ -52,6 +52,7 @@ from torch import nn
 from ..exploration.observation import MAP_CANVAS, MAP_CHANNELS, MAP_SIDE, UNREACHABLE_M
 from ..mapping.channels import canvas_factor
 from ..settings import data_dir
+from .comparator_config import comparator_ppo
 from .comparators import (
     Card,
     CheckpointPolicy,
@@ -166,21 +167,12 @@ def default_ppo() -> PPOConfig:
     value-loss coefficient 0.5, entropy 0.001, 4 epochs, clip 0.2 (also on the value, as the
     PPO code ANS uses), gradient norm 0.5, gamma 0.99, no GAE (``gae_lambda = 1``: Monte Carlo
     returns); 4 minibatches."""
-    return PPOConfig(
-        num_envs=1,
+    return comparator_ppo(
         learning_rate=2.5e-5,
         critic_lr_scale=1.0,
-        anneal_lr=False,
-        gamma=0.99,
         gae_lambda=1.0,
-        num_minibatches=4,
-        update_epochs=4,
-        clip_coef=0.2,
-        anneal_clip=False,
-        clip_vloss=True,
         ent_coef=0.001,
         vf_coef=0.5,
-        max_grad_norm=0.5,
         clip_grad_per_network=False,
     )
 
@@ -340,6 +332,11 @@ def goal_to_frontier_row(goal, info: dict, tie_tol_m: float = TIE_TOL_M) -> int:
     return int(tied[np.argmin(d[tied])])
 
 
+def load_ans(folder: str | Path) -> tuple[AnsAgent, dict]:
+    """The agent of an ANS checkpoint folder (eval mode) and its ``config.json``."""
+    return load_comparator(folder, KIND, AnsAgent, AnsAgentConfig)
+
+
 class AnsPolicy(CheckpointPolicy):
     """The learned ANS global policy of a checkpoint: a goal point, executed as the nearest
     reachable frontier row (:func:`goal_to_frontier_row`).
@@ -352,10 +349,7 @@ class AnsPolicy(CheckpointPolicy):
     Attributes:
         last_goal: the last decision's goal point in ``[0, 1]^2`` and in world metres.
 
-    Raises:
-        FileNotFoundError: the folder has no ``config.json`` (the message names the command that
-            trains one).
-        ValueError: a bad argument, or a checkpoint that is not ANS's.
+    Raises: as :class:`~.checkpoint_policy.CheckpointPolicy`.
     """
 
     name = NAME
@@ -365,10 +359,9 @@ class AnsPolicy(CheckpointPolicy):
     train_hint = TRAIN_HINT
 
     def default_folder(self) -> Path:
-        return default_checkpoint()
+        return default_checkpoint()  # read at call time: tests point it elsewhere
 
-    def load(self, folder: Path) -> tuple[nn.Module, dict]:
-        return load_ans(folder)
+    load = staticmethod(load_ans)
 
     def reset(self) -> None:
         self.generator = torch.Generator().manual_seed(self.seed or 0)
@@ -384,11 +377,6 @@ class AnsPolicy(CheckpointPolicy):
         row = goal_to_frontier_row(goal, info)
         self.last_goal = {"goal": goal, "xy": goal_to_world(goal, info["known_map"])}
         return row
-
-
-def load_ans(folder: str | Path) -> tuple[AnsAgent, dict]:
-    """The agent of an ANS checkpoint folder (eval mode) and its ``config.json``."""
-    return load_comparator(folder, KIND, AnsAgent, AnsAgentConfig)
 
 
 def make_ans_policy(

@@ -73,7 +73,6 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from torch import nn
 
 from ..exploration.observation import UNREACHABLE_M
 from ..settings import data_dir
@@ -106,6 +105,7 @@ from .ariadne_net import (
     action_mask,
     adjacency,
 )
+from .comparator_config import comparator_ppo
 from .comparators import (
     Card,
     CheckpointPolicy,
@@ -193,10 +193,7 @@ class AriadnePolicy(CheckpointPolicy):
         last_graph: the last decision's :class:`ViewpointGraph`.
         last_viewpoint: the last decision's chosen viewpoint ``(x, y)``, metres.
 
-    Raises:
-        FileNotFoundError: the folder has no ``config.json`` (the message names the command that
-            trains one).
-        ValueError: a bad argument, or a checkpoint that is not ARiADNE's.
+    Raises: as :class:`~.checkpoint_policy.CheckpointPolicy`.
     """
 
     name = NAME
@@ -205,10 +202,9 @@ class AriadnePolicy(CheckpointPolicy):
     train_hint = TRAIN_HINT
 
     def default_folder(self) -> Path:
-        return default_checkpoint()
+        return default_checkpoint()  # read at call time: tests point it elsewhere
 
-    def load(self, folder: Path) -> tuple[nn.Module, dict]:
-        return load_ariadne(folder)
+    load = staticmethod(load_ariadne)
 
     def reset(self) -> None:
         self.generator = torch.Generator().manual_seed(self.seed or 0)
@@ -247,21 +243,12 @@ def default_ppo() -> PPOConfig:
     so none of these are its own): learning rate 1e-4 (constant) for actor and critic, value
     coefficient 0.5, entropy 0.01, 4 epochs of 4 minibatches of graphs of similar size, clip 0.2,
     gradient norm 0.5 per network, gamma 0.99, GAE 0.95."""
-    return PPOConfig(
-        num_envs=1,
+    return comparator_ppo(
         learning_rate=1e-4,
         critic_lr_scale=1.0,
-        anneal_lr=False,
-        gamma=0.99,
         gae_lambda=0.95,
-        num_minibatches=4,
-        update_epochs=4,
-        clip_coef=0.2,
-        anneal_clip=False,
-        clip_vloss=True,
         ent_coef=0.01,
         vf_coef=0.5,
-        max_grad_norm=0.5,
         clip_grad_per_network=True,
         bucket_minibatches=True,
     )

@@ -3,12 +3,32 @@
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 from ..exploration.config import DEFAULT_SENSOR, check_sensor
 from .checks import check_bool, check_int, check_real
 from .ppo import PPOConfig
 from .train_config import CRITIC_INPUTS
+
+#: What the learned comparators' PPO settings share (one environment, constant learning rates
+#: and clip, gamma 0.99, 4 epochs of 4 minibatches, clip 0.2 on the ratio and the value,
+#: gradient norm 0.5); each paper's ``default_ppo`` sets the rest with :func:`comparator_ppo`.
+COMPARATOR_PPO = PPOConfig(
+    num_envs=1,
+    anneal_lr=False,
+    gamma=0.99,
+    num_minibatches=4,
+    update_epochs=4,
+    clip_coef=0.2,
+    anneal_clip=False,
+    clip_vloss=True,
+    max_grad_norm=0.5,
+)
+
+
+def comparator_ppo(**settings) -> PPOConfig:
+    """:data:`COMPARATOR_PPO` with ``settings`` (fields of :class:`~.ppo.PPOConfig`) over it."""
+    return replace(COMPARATOR_PPO, **settings)
 
 
 @dataclass

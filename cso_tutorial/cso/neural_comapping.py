@@ -49,12 +49,12 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from torch import nn
 
 from ..exploration.observation import F_MAX, NODE_FEATURES, UNREACHABLE_M
 from ..settings import data_dir
 from .actor import ActorConfig
 from .agents import CsoAgent, CsoAgentConfig
+from .comparator_config import comparator_ppo
 from .comparators import (
     Card,
     CheckpointPolicy,
@@ -159,21 +159,12 @@ def default_ppo() -> PPOConfig:
     critic lr x 0.05, value-loss coefficient 3, entropy 1e-4, 4 epochs, clip 0.2 on the ratio and
     on the value, gradient norm 0.5 per network, gamma 0.99, GAE lambda 0.95; 4 minibatches of
     graphs of similar size."""
-    return PPOConfig(
-        num_envs=1,
+    return comparator_ppo(
         learning_rate=5e-4,
         critic_lr_scale=0.05,
-        anneal_lr=False,
-        gamma=0.99,
         gae_lambda=0.95,
-        num_minibatches=4,
-        update_epochs=4,
-        clip_coef=0.2,
-        anneal_clip=False,
-        clip_vloss=True,
         ent_coef=1e-4,
         vf_coef=3.0,
-        max_grad_norm=0.5,
         clip_grad_per_network=True,
         bucket_minibatches=True,
     )
@@ -209,10 +200,7 @@ class NeuralCoMappingPolicy(CheckpointPolicy):
         deterministic: take the most probable reachable frontier (True) or sample one.
         seed: seeds the sampling when ``deterministic`` is False.
 
-    Raises:
-        FileNotFoundError: the folder has no ``config.json`` (the message names the command that
-            trains one).
-        ValueError: a bad argument, or a checkpoint that is not NeuralCoMapping's.
+    Raises: as :class:`~.checkpoint_policy.CheckpointPolicy`.
     """
 
     name = NAME
@@ -221,10 +209,9 @@ class NeuralCoMappingPolicy(CheckpointPolicy):
     train_hint = TRAIN_HINT
 
     def default_folder(self) -> Path:
-        return default_checkpoint()
+        return default_checkpoint()  # read at call time: tests point it elsewhere
 
-    def load(self, folder: Path) -> tuple[nn.Module, dict]:
-        return load_neural_comapping(folder)
+    load = staticmethod(load_neural_comapping)
 
     def reset(self) -> None:
         self.generator = torch.Generator().manual_seed(self.seed or 0)

@@ -59,10 +59,10 @@ from . import outputs
 from .drive import Explorer
 from .env import ExplorationEnv
 from .robot import sensor_of
-from .state import state_view
+from .state import StateViews, state_view
 
 
-class DecisionModel:
+class DecisionModel(StateViews):
     """An exploration episode advanced one global decision at a time, without physics.
 
     Build it with :meth:`from_env` from a live env after ``reset`` or ``step``; then
@@ -189,18 +189,6 @@ class DecisionModel:
         return self.explorer.refresh_every
 
     decision = state_view("decision")
-    grid = state_view("grid")
-    local = state_view("local")
-    inflation_m = state_view("inflation_m")
-    max_steps = state_view("max_steps")
-    start = state_view("start")
-    steps = state_view("steps")
-    path_m = state_view("path_m")
-    global_steps = state_view("global_steps")
-    trajectory = state_view("trajectory")
-    path_nodes = state_view("path_nodes")
-    blacklist = state_view("blacklist")
-    last_goal_xy = state_view("last_goal_xy")
 
     # -------------------------------------------------------------------------- queries
     def coverage(self) -> float:

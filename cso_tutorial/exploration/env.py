@@ -54,10 +54,10 @@ from .drive import CURVE_KEYS, NO_PROGRESS_M, NO_PROGRESS_M2, Explorer, GoalStat
 from .observation import F_MAX, N_MAX, P_MAX, XY_SCALE_M, observation_space
 from .robot import make_world, map_scan
 from .starts import START_SEED, check_start, random_start, start_pose
-from .state import EpisodeState, state_view
+from .state import EpisodeState, StateViews
 
 
-class ExplorationEnv(gym.Env):
+class ExplorationEnv(StateViews, gym.Env):
     """Active scene mapping with a LIMO and a 360-degree lidar or a depth camera (the regime,
     ``config.sensor``), one global step per decision.
 
@@ -228,19 +228,6 @@ class ExplorationEnv(gym.Env):
     def decision(self) -> Decision | None:
         """The current global decision (None before the first reset)."""
         return None if self.explorer is None else self.explorer.state.decision
-
-    grid = state_view("grid")
-    local = state_view("local")
-    inflation_m = state_view("inflation_m")
-    max_steps = state_view("max_steps")
-    start = state_view("start")
-    steps = state_view("steps")
-    path_m = state_view("path_m")
-    global_steps = state_view("global_steps")
-    trajectory = state_view("trajectory")
-    path_nodes = state_view("path_nodes")
-    blacklist = state_view("blacklist")
-    last_goal_xy = state_view("last_goal_xy")
 
     # --------------------------------------------------------------------------- episode
     def reset(self, *, seed: int | None = None, options: dict | None = None):

@@ -122,3 +122,21 @@ def state_view(name: str) -> property:
         return getattr(state, name)
 
     return property(get, doc=f"The episode state's ``{name}`` (:class:`EpisodeState`).")
+
+
+class StateViews:
+    """The episode state's fields as read-only attributes of the class that holds the state in
+    ``self.state`` (the env and the decision model)."""
+
+    grid = state_view("grid")
+    local = state_view("local")
+    inflation_m = state_view("inflation_m")
+    max_steps = state_view("max_steps")
+    start = state_view("start")
+    steps = state_view("steps")
+    path_m = state_view("path_m")
+    global_steps = state_view("global_steps")
+    trajectory = state_view("trajectory")
+    path_nodes = state_view("path_nodes")
+    blacklist = state_view("blacklist")
+    last_goal_xy = state_view("last_goal_xy")
