@@ -253,11 +253,18 @@ def test_checkers_accept_right_reject_wrong(checker, right, wrong):
 
 
 def test_the_policy_table_names_every_registered_policy_once():
-    from cso_tutorial.evaluation.catalog import KINDS, POLICY_TABLE
-    from cso_tutorial.exploration.policies import policy_names
+    import subprocess
+    import sys
 
+    from cso_tutorial.evaluation.catalog import KINDS, POLICY_TABLE
+
+    # The package's own registry, in a fresh process (tests here register policies of their own).
+    code = "from cso_tutorial.exploration.policies import policy_names; print(*policy_names())"
+    registered = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout.split()
     names = [row.name for row in POLICY_TABLE]
-    assert sorted(names) == policy_names() and len(set(names)) == len(names)
+    assert sorted(names) == registered and len(set(names)) == len(names)
     assert {row.kind for row in POLICY_TABLE} <= set(KINDS)
     for row in POLICY_TABLE:
         module = importlib.import_module(row.module)  # where it lives, as the table says
