@@ -18,4 +18,5 @@ COMMAND_MODULES = [
     "cso_tutorial.commands.ship_cso",  # ship-cso
     "cso_tutorial.commands.readme",  # readme
     "cso_tutorial.commands.book",  # book
+    "cso_tutorial.commands.grade",  # grade
 ]
