@@ -1,5 +1,5 @@
-"""The global policy of a learned comparator loaded from its checkpoint folder
-(:class:`CheckpointPolicy`): what ANS's, NeuralCoMapping's and ARiADNE's policies share."""
+"""The global policy of a learned model loaded from its checkpoint folder
+(:class:`CheckpointPolicy`): what CSO's, ANS's, NeuralCoMapping's and ARiADNE's policies share."""
 
 from __future__ import annotations
 
@@ -13,8 +13,8 @@ from .checks import check_bool, check_seed
 
 
 class CheckpointPolicy(GlobalPolicy):
-    """A learned comparator's global policy, loaded from its checkpoint folder: the part that
-    ANS's, NeuralCoMapping's and ARiADNE's policies share.
+    """A learned global policy, loaded from its checkpoint folder: the part that CSO's, ANS's,
+    NeuralCoMapping's and ARiADNE's policies share.
 
     A subclass sets :attr:`label` and :attr:`train_hint` (for the message of a missing
     checkpoint) and defines :meth:`default_folder`, :meth:`load` and ``reset``/``select``.
@@ -30,7 +30,7 @@ class CheckpointPolicy(GlobalPolicy):
         ValueError: a bad argument, or a checkpoint of another kind (:meth:`load`).
     """
 
-    #: The comparator's name in messages ("ANS").
+    #: The policy's name in messages ("ANS").
     label = ""
     #: How to make the default checkpoint (named when it is missing).
     train_hint = ""
@@ -57,7 +57,7 @@ class CheckpointPolicy(GlobalPolicy):
         self.reset()
 
     def default_folder(self) -> Path:
-        """The shipped checkpoint folder of this comparator."""
+        """The shipped checkpoint folder of this policy."""
         raise NotImplementedError
 
     def load(self, folder: Path) -> tuple[nn.Module, dict]:

@@ -16,6 +16,7 @@ import torch
 from ..exploration.policies import GlobalPolicy
 from ..settings import data_dir
 from .checkpoint import load_agent
+from .checkpoint_policy import CheckpointPolicy
 
 #: Where the shipped, pretrained checkpoint lives.
 SHIPPED_CHECKPOINT = "checkpoints/cso"
@@ -26,36 +27,24 @@ def default_checkpoint() -> Path:
     return data_dir() / SHIPPED_CHECKPOINT
 
 
-class CsoPolicy(GlobalPolicy):
+class CsoPolicy(CheckpointPolicy):
     """The learned global policy of a CSO checkpoint.
 
     Args:
         checkpoint: checkpoint folder (``config.json`` + ``agent.pt``); default the shipped one.
         deterministic: take the most probable valid frontier (True) or sample one.
         seed: seeds the sampling when ``deterministic`` is False.
+
+    Raises: as :class:`~.checkpoint_policy.CheckpointPolicy`.
     """
 
     name = "cso"
+    label = "CSO"
+    train_hint = "train one with `python -m cso_tutorial train-cso` or pass checkpoint=..."
+    load = staticmethod(load_agent)
 
-    def __init__(
-        self,
-        checkpoint: str | Path | None = None,
-        deterministic: bool = True,
-        seed: int | None = None,
-    ) -> None:
-        super().__init__()
-        folder = Path(checkpoint) if checkpoint is not None else default_checkpoint()
-        if not (folder / "config.json").is_file():
-            raise FileNotFoundError(
-                f"no CSO checkpoint in {folder} (config.json missing); train one with "
-                f"`python -m cso_tutorial train-cso` or pass checkpoint=..."
-            )
-        torch.set_num_threads(1)  # one decision is a tiny graph: threads only add overhead
-        self.agent, self.config = load_agent(folder)
-        self.checkpoint = folder
-        self.deterministic = deterministic
-        self.seed = seed
-        self.generator = torch.Generator().manual_seed(seed or 0)
+    def default_folder(self) -> Path:
+        return default_checkpoint()  # read at call time: tests point it elsewhere
 
     def reset(self) -> None:
         self.generator = torch.Generator().manual_seed(self.seed or 0)

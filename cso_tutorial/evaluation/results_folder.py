@@ -86,14 +86,24 @@ def check_results_folder(out: Path) -> None:
             )
 
 
-def folder_sensors(out: Path) -> set[str]:
-    """The regimes of the rows in ``out/episodes.csv`` (empty when there are none)."""
+def column_values(out: Path, column: str) -> set[str]:
+    """The values of ``column`` over the rows of ``out/episodes.csv`` (empty when there are
+    none).
+
+    Raises:
+        ValueError: ``episodes.csv`` is not of this version (:func:`check_results_folder`).
+    """
     path = Path(out) / "episodes.csv"
     if csv_header(path) is None:
         return set()
     check_results_folder(out)
     with path.open(newline="") as f:
-        return {r["sensor"] for r in csv.DictReader(f)}
+        return {r[column] for r in csv.DictReader(f)}
+
+
+def folder_sensors(out: Path) -> set[str]:
+    """The regimes of the rows in ``out/episodes.csv`` (empty when there are none)."""
+    return column_values(out, "sensor")
 
 
 def check_folder_sensor(out: Path, sensor: str) -> None:
@@ -118,12 +128,7 @@ def done_keys(out: Path) -> set[str]:
     Raises:
         ValueError: ``episodes.csv`` is not of this version (:func:`check_results_folder`).
     """
-    path = Path(out) / "episodes.csv"
-    if csv_header(path) is None:
-        return set()
-    check_results_folder(out)
-    with path.open(newline="") as f:
-        return {r["key"] for r in csv.DictReader(f)}
+    return column_values(out, "key")
 
 
 def check_folder_goal(out: Path, goals: set[float | None]) -> None:
